@@ -1,0 +1,1 @@
+"""Baseline agents the paper compares AIPoL with."""
