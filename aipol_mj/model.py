@@ -1,0 +1,225 @@
+"""The known transition model of a suite task: exact physics state copy and batched lookahead.
+
+AIPoL with a known model (paper Sec. 3.2) asks, at each decision, where every action leads. Here
+the answer comes from MuJoCo itself: `TransitionModel.predict` rolls the env's own ``MjModel``
+forward from a saved state, every branch of a decision in one ``mujoco.rollout`` call (C, no
+Python per physics step), and reads the observations from the same MJCF sensors that
+``env.step`` reads. A step of the model therefore equals ``env.step`` bit for bit.
+
+Why MuJoCo's full integration state: ``physics.get_state()`` holds qpos, qvel and act only,
+while the next step also depends on time, the constraint solver's warm start and the controls
+(dm_control issues #64 and #65). `get_state` saves ``mjSTATE_INTEGRATION``, all of it.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from dm_control.rl import control
+from mujoco import rollout
+
+_INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+_FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+_WARMSTART = int(mujoco.mjtState.mjSTATE_WARMSTART)
+# Below this many physics steps per call, one thread beats a pool (thread start-up dominates).
+_SERIAL_STEPS = 20_000
+
+
+def _state_columns(model: mujoco.MjModel, spec: int) -> np.ndarray:
+    """Indices of the parts of ``spec`` inside an ``mjSTATE_INTEGRATION`` vector."""
+    columns, offset = [], 0
+    for bit in range(_INTEGRATION.bit_length()):
+        size = mujoco.mj_stateSize(model, 1 << bit)
+        if spec & (1 << bit):
+            columns.extend(range(offset, offset + size))
+        offset += size
+    return np.asarray(columns, dtype=np.intp)
+
+
+class Prediction(NamedTuple):
+    """What each branch of a `TransitionModel.predict` call reaches, step by step.
+
+    Attributes:
+      observations: (B, H, obs_dim) flat observations after each control step.
+      goal_reached: (B, H) whether the branch has reached the task's goal by that step.
+      failed: (B, H) whether the branch has failed (e.g. the bicycle fell) by that step.
+    """
+
+    observations: np.ndarray
+    goal_reached: np.ndarray
+    failed: np.ndarray
+
+    @property
+    def terminated(self) -> np.ndarray:
+        """(B, H) whether the episode would have ended by that step."""
+        return self.goal_reached | self.failed
+
+
+class TransitionModel:
+    """Exact, batched model of a suite environment's transitions.
+
+    Args:
+      env: A ``dm_control.rl.control.Environment`` whose task offers ``actions``,
+        ``control(actions, noise)``, ``noise_dim``, ``sensor_observation``, ``goal_reached``
+        and ``failed`` (every task of ``aipol_mj.suite`` does).
+      nthread: Threads for large batches (default: the CPU count); small batches run on the
+        calling thread.
+    """
+
+    def __init__(self, env: control.Environment, nthread: int | None = None) -> None:
+        task = env.task
+        for attribute in ("actions", "control", "sensor_observation", "goal_reached", "failed"):
+            if not hasattr(task, attribute):
+                raise ValueError(
+                    f"Task {type(task).__name__} has no {attribute!r}; TransitionModel needs a "
+                    "task with a discrete action set and sensor observations (aipol_mj.suite)."
+                )
+        self.env = env
+        self.task = task
+        self._physics = env.physics
+        self._model = env.physics.model.ptr
+        self._data = env.physics.data.ptr
+        self.n_sub_steps = int(round(env.control_timestep() / env.physics.timestep()))
+        self.observation_map = task.sensor_observation(env.physics)
+        self.nstate = mujoco.mj_stateSize(self._model, _INTEGRATION)
+        self._physics_columns = _state_columns(self._model, _FULLPHYSICS)
+        self._warmstart_columns = _state_columns(self._model, _WARMSTART)
+        self._nthread = (os.cpu_count() or 1) if nthread is None else int(nthread)
+        self._serial = rollout.Rollout(nthread=0)
+        self._pool: rollout.Rollout | None = None
+        self._serial_data = [mujoco.MjData(self._model)]
+        self._pool_data: list[mujoco.MjData] = []
+
+    @property
+    def observation_size(self) -> int:
+        return self.observation_map.size
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.task.actions)
+
+    def get_state(self) -> np.ndarray:
+        """The full integration state of the env's physics now, shape (nstate,)."""
+        state = np.empty(self.nstate)
+        mujoco.mj_getState(self._model, self._data, state, _INTEGRATION)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Puts the env's physics in ``state`` (from `get_state`), ready for ``env.step``."""
+        state = self._check_state(state)
+        if state.ndim != 1:
+            raise ValueError(f"set_state takes one state of shape ({self.nstate},).")
+        mujoco.mj_setState(self._model, self._data, state, _INTEGRATION)
+        # dm_control's step assumes mj_step1 already ran for the current state.
+        self._physics.forward()
+
+    def _check_state(self, state: np.ndarray) -> np.ndarray:
+        state = np.asarray(state, dtype=float)
+        if state.ndim not in (1, 2) or state.shape[-1] != self.nstate:
+            raise ValueError(
+                f"state must have shape ({self.nstate},) or (B, {self.nstate}) "
+                f"(mjSTATE_INTEGRATION of this model), got {state.shape}."
+            )
+        if not np.all(np.isfinite(state)):
+            raise ValueError("state holds NaN or inf.")
+        return state
+
+    def predict(
+        self,
+        state: np.ndarray,
+        action_sequences: np.ndarray,
+        noise: np.ndarray | None = None,
+    ) -> Prediction:
+        """Rolls every action sequence forward from ``state``.
+
+        Args:
+          state: (nstate,) one state for every branch, or (B, nstate) one per branch.
+          action_sequences: (B, H) integer indices into ``task.actions``.
+          noise: (B, H, noise_dim) the task's per-step noise (``task.sample_noise`` draws it);
+            None means zero noise. Tasks without noise take None.
+
+        Returns:
+          A `Prediction` of the observations reached after each of the H control steps.
+
+        Raises:
+          ValueError: for shapes or indices that do not fit the task.
+          dm_control.rl.control.PhysicsError: if a branch diverges.
+        """
+        state = self._check_state(state)
+        sequences = np.asarray(action_sequences)
+        if sequences.ndim != 2 or not np.issubdtype(sequences.dtype, np.integer):
+            raise ValueError(
+                f"action_sequences must be a (B, H) integer array, got shape {sequences.shape} "
+                f"and dtype {sequences.dtype}."
+            )
+        n_actions = self.n_actions
+        if sequences.size and (sequences.min() < 0 or sequences.max() >= n_actions):
+            raise ValueError(f"action indices must lie in [0, {n_actions - 1}].")
+        batch, horizon = sequences.shape
+        if state.ndim == 2 and state.shape[0] != batch:
+            raise ValueError(f"{state.shape[0]} states given for {batch} action sequences.")
+        noise = self._check_noise(noise, batch, horizon)
+
+        states = np.broadcast_to(state, (batch, self.nstate))
+        initial_state = np.ascontiguousarray(states[:, self._physics_columns])
+        warmstart = np.ascontiguousarray(states[:, self._warmstart_columns])
+        ctrl = self.task.control(self.task.actions[sequences], noise)
+        # Each control step holds its ctrl for n_sub_steps physics steps. One more step at the
+        # end: a rollout records the sensors computed at the start of each step, i.e. those of
+        # the state before it, so the sensors of the state after step k appear at step k + 1.
+        ctrl = np.repeat(ctrl, self.n_sub_steps, axis=1)
+        ctrl = np.ascontiguousarray(np.concatenate([ctrl, ctrl[:, -1:]], axis=1), dtype=float)
+        nstep = ctrl.shape[1]
+
+        runner, datas = self._runner(batch * nstep)
+        physics_out = np.empty((batch, nstep, len(self._physics_columns)))
+        sensors_out = np.empty((batch, nstep, self._model.nsensordata))
+        runner.rollout(
+            [self._model] * batch,
+            datas,
+            initial_state=initial_state,
+            control=ctrl,
+            initial_warmstart=warmstart,
+            state=physics_out,
+            sensordata=sensors_out,
+            nstep=nstep,
+            skip_checks=True,
+        )
+        sensors = sensors_out[:, self.n_sub_steps :: self.n_sub_steps]
+        if not np.all(np.isfinite(sensors)):
+            raise control.PhysicsError("The physics diverged in a predicted branch (NaN or inf).")
+        observations = self.observation_map.flat(sensors)
+        goal = np.logical_or.accumulate(self.task.goal_reached(observations), axis=1)
+        failed = np.logical_or.accumulate(self.task.failed(observations), axis=1)
+        return Prediction(observations, goal, failed)
+
+    def _check_noise(self, noise: np.ndarray | None, batch: int, horizon: int) -> np.ndarray | None:
+        noise_dim = getattr(self.task, "noise_dim", 0)
+        if noise is None:
+            return np.zeros((batch, horizon, noise_dim)) if noise_dim else None
+        if not noise_dim:
+            raise ValueError(f"Task {type(self.task).__name__} takes no noise; pass noise=None.")
+        noise = np.asarray(noise, dtype=float)
+        if noise.shape != (batch, horizon, noise_dim):
+            raise ValueError(
+                f"noise must have shape (B, H, noise_dim) = {(batch, horizon, noise_dim)}, "
+                f"got {noise.shape}."
+            )
+        return noise
+
+    def _runner(self, total_steps: int) -> tuple[rollout.Rollout, list[mujoco.MjData]]:
+        if total_steps < _SERIAL_STEPS or self._nthread <= 1:
+            return self._serial, self._serial_data
+        if self._pool is None:
+            self._pool = rollout.Rollout(nthread=self._nthread)
+            self._pool_data = [mujoco.MjData(self._model) for _ in range(self._nthread)]
+        return self._pool, self._pool_data
+
+    def close(self) -> None:
+        """Stops the thread pool, if one was started."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None

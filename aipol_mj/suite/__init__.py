@@ -1,0 +1,78 @@
+"""A dm_control-style suite of the AIPoL benchmarks.
+
+    from aipol_mj import suite
+    env = suite.load("mountain_car", "climb", task_kwargs={"friction": 0.01, "random": 0})
+
+Every task offers a discrete action set (``env.task.actions``), named starts
+(``task_kwargs['start']``, with ``'target'`` the goal state) and sensor-only observations, so
+that ``aipol_mj.model.TransitionModel`` predicts it exactly.
+"""
+
+from __future__ import annotations
+
+import collections
+import inspect
+
+from dm_control.rl import control
+
+from aipol_mj.suite import mountain_car, pendulum
+
+_DOMAINS = {"mountain_car": mountain_car, "pendulum": pendulum}
+
+
+def _tasks_by_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
+    return tuple(
+        (domain, task)
+        for domain, module in sorted(_DOMAINS.items())
+        for task in (module.SUITE if tag is None else module.SUITE.tagged(tag))
+    )
+
+
+ALL_TASKS = _tasks_by_tag(None)
+BENCHMARKING = _tasks_by_tag("benchmarking")
+TASKS_BY_DOMAIN = collections.OrderedDict(
+    (domain, tuple(sorted(module.SUITE))) for domain, module in sorted(_DOMAINS.items())
+)
+
+
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: dict | None = None,
+    environment_kwargs: dict | None = None,
+    visualize_reward: bool = False,
+) -> control.Environment:
+    """Returns the environment of ``task_name`` in ``domain_name``, as ``dm_control.suite.load``.
+
+    Args:
+      domain_name: One of ``TASKS_BY_DOMAIN``.
+      task_name: A task of that domain.
+      task_kwargs: Keyword arguments of the task factory (``random`` seeds the task,
+        ``start`` names the start distribution, and domain-specific ones such as ``friction``).
+      environment_kwargs: Keyword arguments of ``dm_control.rl.control.Environment``.
+      visualize_reward: Whether to colour the bodies by reward (as dm_control).
+    """
+    if domain_name not in _DOMAINS:
+        raise ValueError(
+            f"Unknown domain {domain_name!r}; valid: {', '.join(map(repr, TASKS_BY_DOMAIN))}."
+        )
+    tasks = _DOMAINS[domain_name].SUITE
+    if task_name not in tasks:
+        raise ValueError(
+            f"Unknown task {task_name!r} of domain {domain_name!r}; "
+            f"valid: {', '.join(map(repr, sorted(tasks)))}."
+        )
+    factory = tasks[task_name]
+    task_kwargs = dict(task_kwargs or {})
+    accepted = inspect.signature(factory).parameters
+    unknown = sorted(set(task_kwargs) - set(accepted) - {"environment_kwargs"})
+    if unknown:
+        valid = sorted(set(accepted) - {"environment_kwargs"})
+        raise ValueError(
+            f"Unknown task_kwargs {unknown} for {domain_name}/{task_name}; valid: {valid}."
+        )
+    if environment_kwargs is not None:
+        task_kwargs["environment_kwargs"] = environment_kwargs
+    env = factory(**task_kwargs)
+    env.task.visualize_reward = visualize_reward
+    return env

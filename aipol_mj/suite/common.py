@@ -1,0 +1,198 @@
+"""Machinery shared by the domains: MJCF assets, sensor observations, discrete-action tasks.
+
+A task of this suite offers the agent what AIPoL and SARSA need, through its public surface:
+
+- ``task.actions``: the discrete action set, shape (n_actions, action_dim), in the units of the
+  (continuous, bounded) dm_env action spec;
+- ``task_kwargs['start']``: named start distributions; ``'target'`` puts the system in its goal
+  state, where counter-demonstrations begin;
+- observations read only from MJCF sensors of the position and velocity stages, so that a
+  batched ``mujoco.rollout`` reads exactly what ``env.step`` returns (see ``aipol_mj.model``);
+- ``task.control(actions, noise)``, the map from actions (plus explicit task noise) to
+  ``data.ctrl``, and ``task.goal_reached`` / ``task.failed``, vectorised over observation arrays.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control.suite import base
+
+_COMMON_INCLUDES = ("common/materials.xml", "common/skybox.xml", "common/visual.xml")
+
+
+def assets_dir() -> Path:
+    """The folder of the MJCF models: ``aipol_mj/assets`` in a wheel, ``assets/`` in a checkout."""
+    package = Path(__file__).resolve().parents[1]
+    for candidate in (package / "assets", package.parent / "assets"):
+        if (candidate / "common").is_dir():
+            return candidate
+    raise FileNotFoundError(f"No MJCF assets next to {package}; reinstall aipol_mj.")
+
+
+def read_model(filename: str) -> str:
+    """Returns the text of the MJCF file ``filename`` shipped in ``assets/``."""
+    return (assets_dir() / filename).read_text()
+
+
+def assets() -> dict[str, bytes]:
+    """Returns the shared include files, keyed as the domain XMLs reference them."""
+    root = assets_dir()
+    return {name: (root / name).read_bytes() for name in _COMMON_INCLUDES}
+
+
+def validate_choice(kind: str, value: str, valid: Sequence[str]) -> str:
+    """Returns ``value`` if it is one of ``valid``, else raises a ValueError naming them."""
+    if value not in valid:
+        raise ValueError(f"Unknown {kind} {value!r}; valid: {', '.join(map(repr, valid))}.")
+    return value
+
+
+class SensorObservation:
+    """Maps ``data.sensordata`` to the flat observation vector and back to an OrderedDict.
+
+    ``spec`` maps each observation key to a list of ``(sensor_name, components)``; ``components``
+    selects entries of that sensor's output (``None``: all of them). The flat vector is the
+    concatenation in key order, which is also the order of dm_control's ``flatten_observation``.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        spec: Mapping[str, Sequence[tuple[str, Sequence[int] | None]]],
+    ) -> None:
+        columns: list[int] = []
+        self.layout: collections.OrderedDict[str, slice] = collections.OrderedDict()
+        for key, sensors in spec.items():
+            start = len(columns)
+            for sensor_name, components in sensors:
+                sensor = model.sensor(sensor_name)
+                if int(sensor.needstage[0]) > int(mujoco.mjtStage.mjSTAGE_VEL):
+                    raise ValueError(
+                        f"Sensor {sensor_name!r} needs the acceleration stage; observations "
+                        "must come from position or velocity sensors to be exact in rollouts."
+                    )
+                adr, dim = int(sensor.adr[0]), int(sensor.dim[0])
+                picked = range(dim) if components is None else components
+                columns.extend(adr + c for c in picked)
+            self.layout[key] = slice(start, len(columns))
+        self.columns = np.asarray(columns, dtype=np.intp)
+
+    @property
+    def size(self) -> int:
+        return len(self.columns)
+
+    def flat(self, sensordata: np.ndarray) -> np.ndarray:
+        """Returns observation vectors (..., size) from sensordata (..., nsensordata)."""
+        return sensordata[..., self.columns]
+
+    def as_dict(self, flat: np.ndarray) -> collections.OrderedDict[str, np.ndarray]:
+        return collections.OrderedDict((k, flat[..., s].copy()) for k, s in self.layout.items())
+
+
+class DiscreteActionTask(base.Task):
+    """A task with a discrete action set, named starts and sensor-only observations.
+
+    Subclasses define ``STARTS`` (start name -> method name), ``OBSERVATIONS`` (the spec of
+    `SensorObservation`), ``ACTIONS`` (n_actions, action_dim) and the episode logic.
+    """
+
+    STARTS: Mapping[str, str] = {}
+    OBSERVATIONS: Mapping[str, Sequence[tuple[str, Sequence[int] | None]]] = {}
+    #: Observation key -> (low, high) of its entries, see `observation_bounds`.
+    OBSERVATION_BOUNDS: Mapping[str, tuple[Sequence[float], Sequence[float]]] = {}
+    #: Observation keys an agent should use as state features (angles as cos/sin rather than
+    #: raw angles, say); empty means all of them.
+    FEATURE_KEYS: Sequence[str] = ()
+    ACTION_NAMES: Sequence[str] = ()
+    #: Width of the explicit per-step noise vector the task adds to its controls (0: none).
+    noise_dim: int = 0
+
+    def __init__(self, actions: np.ndarray, start: str = "default", random=None) -> None:
+        super().__init__(random=random)
+        self.start = validate_choice("start", start, tuple(self.STARTS))
+        self._actions = np.array(actions, dtype=float)
+        self._actions.setflags(write=False)
+        self._sensor_observation: SensorObservation | None = None
+
+    @property
+    def actions(self) -> np.ndarray:
+        """The discrete action set, shape (n_actions, action_dim), in action-spec units."""
+        return self._actions
+
+    def sensor_observation(self, physics) -> SensorObservation:
+        """The sensor-to-observation map of this task on ``physics`` (built once)."""
+        if self._sensor_observation is None:
+            self._sensor_observation = SensorObservation(physics.model.ptr, self.OBSERVATIONS)
+        return self._sensor_observation
+
+    def get_observation(self, physics) -> collections.OrderedDict[str, np.ndarray]:
+        mapping = self.sensor_observation(physics)
+        return mapping.as_dict(mapping.flat(physics.data.sensordata))
+
+    # Controls and noise -------------------------------------------------------------------
+
+    def sample_noise(self, size: int | tuple[int, ...] = ()) -> np.ndarray:
+        """Draws the task's per-step noise from its seeded generator, shape (*size, noise_dim)."""
+        size = (size,) if isinstance(size, int) else tuple(size)
+        return np.zeros(size + (self.noise_dim,))
+
+    def control(self, actions: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+        """Returns ``data.ctrl`` for actions (..., action_dim) and noise (..., noise_dim)."""
+        return np.asarray(actions, dtype=float)
+
+    def before_step(self, action, physics) -> None:
+        action = np.asarray(action, dtype=float)
+        noise = self.sample_noise() if self.noise_dim else None
+        physics.set_control(self.control(action, noise))
+
+    # Episode logic, vectorised over observation arrays so the model can use it ------------
+
+    def goal_reached(self, observations: np.ndarray) -> np.ndarray:
+        """Whether each flat observation (..., obs_dim) ends the episode in the goal."""
+        return np.zeros(np.shape(observations)[:-1], dtype=bool)
+
+    def failed(self, observations: np.ndarray) -> np.ndarray:
+        """Whether each flat observation (..., obs_dim) ends the episode in failure."""
+        return np.zeros(np.shape(observations)[:-1], dtype=bool)
+
+    def flat_observation(self, physics) -> np.ndarray:
+        mapping = self.sensor_observation(physics)
+        return mapping.flat(physics.data.sensordata)
+
+    def get_termination(self, physics) -> float | None:
+        obs = self.flat_observation(physics)
+        if self.goal_reached(obs) or self.failed(obs):
+            return 0.0
+        return None
+
+    def initialize_episode(self, physics) -> None:
+        # dm_control's Environment.reset already holds physics.reset_context() around this.
+        initializer: Callable = getattr(self, self.STARTS[self.start])
+        initializer(physics)
+        super().initialize_episode(physics)
+
+    def feature_columns(self) -> np.ndarray:
+        """Indices into the flat observation of the entries named by ``FEATURE_KEYS``."""
+        sizes = [len(np.atleast_1d(self.OBSERVATION_BOUNDS[key][0])) for key in self.OBSERVATIONS]
+        offsets = dict(zip(self.OBSERVATIONS, np.cumsum([0] + sizes[:-1])))
+        keys = self.FEATURE_KEYS or tuple(self.OBSERVATIONS)
+        sizes_by_key = dict(zip(self.OBSERVATIONS, sizes))
+        return np.concatenate(
+            [np.arange(offsets[k], offsets[k] + sizes_by_key[k]) for k in keys]
+        ).astype(np.intp)
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Typical (low, high) of each flat observation entry, from ``OBSERVATION_BOUNDS``.
+
+        Agents scale features by these bounds, so they should cover the states an episode
+        visits, not the limits of what the physics allows.
+        """
+        bounds = [self.OBSERVATION_BOUNDS[key] for key in self.OBSERVATIONS]
+        low = np.concatenate([np.atleast_1d(low) for low, _ in bounds]).astype(float)
+        high = np.concatenate([np.atleast_1d(high) for _, high in bounds]).astype(float)
+        return low, high
