@@ -178,13 +178,14 @@ class DiscreteActionTask(base.Task):
 
     def feature_columns(self) -> np.ndarray:
         """Indices into the flat observation of the entries named by ``FEATURE_KEYS``."""
-        sizes = [len(np.atleast_1d(self.OBSERVATION_BOUNDS[key][0])) for key in self.OBSERVATIONS]
-        offsets = dict(zip(self.OBSERVATIONS, np.cumsum([0] + sizes[:-1])))
         keys = self.FEATURE_KEYS or tuple(self.OBSERVATIONS)
-        sizes_by_key = dict(zip(self.OBSERVATIONS, sizes))
-        return np.concatenate(
-            [np.arange(offsets[k], offsets[k] + sizes_by_key[k]) for k in keys]
-        ).astype(np.intp)
+        columns, offset = [], 0
+        for key in self.OBSERVATIONS:
+            size = len(np.atleast_1d(self.OBSERVATION_BOUNDS[key][0]))
+            if key in keys:
+                columns.extend(range(offset, offset + size))
+            offset += size
+        return np.asarray(columns, dtype=np.intp)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Typical (low, high) of each flat observation entry, from ``OBSERVATION_BOUNDS``.

@@ -1,0 +1,147 @@
+"""Gymnasium environments of the suite, with a Discrete action space over ``task.actions``.
+
+Importing ``aipol_mj`` registers them::
+
+    import gymnasium
+    env = gymnasium.make("aipol_mj:aipol_mj/MountainCar-v0", friction=0.01)
+
+Ids and their suite tasks:
+
+==========================  ========================  ===============================
+id                          suite task                episode end
+==========================  ========================  ===============================
+``aipol_mj/MountainCar-v0``  ``mountain_car/climb``     goal x >= 0.5; 1,000 steps
+``aipol_mj/Pendulum-v0``     ``pendulum/swingup``       20 s (400 steps)
+``aipol_mj/Bicycle-v0``      ``bicycle/balance``        fall |roll| > pi/15; 30,000 steps
+==========================  ========================  ===============================
+
+Observations are the suite's flat observation vectors (the dm_control OrderedDict concatenated
+in key order; ``env.unwrapped.observation_keys`` names the entries); actions index the rows of
+``env.unwrapped.task.actions``. ``terminated`` marks the task's own end (goal, fall or success
+with ``stop_on_success``), ``truncated`` its time limit. Extra keyword arguments of
+``gymnasium.make`` go to the task factory (``friction``, ``start``, ``time_limit``...).
+
+Version history: v0, the first release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from aipol_mj import suite
+
+ENV_IDS = {
+    "aipol_mj/MountainCar-v0": ("mountain_car", "climb"),
+    "aipol_mj/Pendulum-v0": ("pendulum", "swingup"),
+    "aipol_mj/Bicycle-v0": ("bicycle", "balance"),
+}
+
+
+class SuiteEnv(gymnasium.Env):
+    """A suite task as a gymnasium environment.
+
+    Args:
+      domain: A domain of ``aipol_mj.suite``.
+      task: One of its tasks.
+      render_mode: None or ``'rgb_array'`` (uint8 frames of shape (height, width, 3)).
+      width, height: Frame size of ``render``.
+      camera: Name of the MJCF camera ``render`` uses (default: the domain's first).
+      **task_kwargs: Passed to the suite's task factory; ``random`` is replaced by
+        ``reset(seed=...)`` seeding.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        domain: str,
+        task: str,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+        camera: str | None = None,
+        **task_kwargs: Any,
+    ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"Unknown render_mode {render_mode!r}; valid: None, "
+                f"{', '.join(map(repr, self.metadata['render_modes']))}."
+            )
+        self.render_mode = render_mode
+        self._env = suite.load(domain, task, task_kwargs=task_kwargs)
+        self.task = self._env.task
+        self.physics = self._env.physics
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self._env.control_timestep())}
+        self._width, self._height = int(width), int(height)
+        cameras = [self.physics.model.id2name(i, "camera") for i in range(self.physics.model.ncam)]
+        self._camera = cameras[0] if camera is None else camera
+        if self._camera not in cameras:
+            raise ValueError(f"Unknown camera {camera!r}; valid: {', '.join(map(repr, cameras))}.")
+
+        observation_map = self.task.sensor_observation(self.physics)
+        self.observation_keys = list(observation_map.layout)
+        size = observation_map.size
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
+        self.action_space = spaces.Discrete(len(self.task.actions))
+
+    @staticmethod
+    def _flat(observation) -> np.ndarray:
+        return np.concatenate([np.ravel(v) for v in observation.values()]).astype(np.float64)
+
+    @property
+    def dm_env(self):
+        """The underlying ``dm_control.rl.control.Environment``."""
+        return self._env
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            # The task draws its start (and its noise) from its own RandomState.
+            self.task.random.seed(int(self.np_random.integers(2**31 - 1)))
+        time_step = self._env.reset()
+        return self._flat(time_step.observation), self._info()
+
+    def step(self, action):
+        if not self.action_space.contains(action):
+            raise ValueError(
+                f"Invalid action {action!r}; valid: integers in [0, {self.action_space.n - 1}]."
+            )
+        time_step = self._env.step(self.task.actions[int(action)])
+        terminated = bool(time_step.last() and time_step.discount == 0.0)
+        truncated = bool(time_step.last() and not terminated)
+        return (
+            self._flat(time_step.observation),
+            float(time_step.reward),
+            terminated,
+            truncated,
+            self._info(),
+        )
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {"time": float(self.physics.data.time)}
+        if hasattr(self.task, "success"):
+            info["success"] = bool(self.task.success)
+        return info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return self.physics.render(self._height, self._width, camera_id=self._camera)
+
+    def close(self) -> None:
+        self.physics.free()
+
+
+def register_all() -> None:
+    """Registers the ids of ``ENV_IDS`` with gymnasium (idempotent)."""
+    for env_id, (domain, task) in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="aipol_mj.gym:SuiteEnv",
+                kwargs={"domain": domain, "task": task},
+            )

@@ -1,0 +1,154 @@
+"""Off-screen rendering of suite episodes, and MP4 export through mediapy.
+
+Rendering needs an OpenGL context without a window: ``MUJOCO_GL=egl`` (the package sets it on a
+machine with no display; Mesa's software EGL works without a GPU) or ``MUJOCO_GL=osmesa``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import imageio_ffmpeg
+import mediapy
+import numpy as np
+from dm_control.rl import control
+from tqdm import tqdm
+
+Policy = Callable[..., np.ndarray]
+NAMED_POLICIES = ("random", "neutral")
+MAX_FPS = 50  # videos of faster-stepping tasks keep every k-th frame
+
+_GL_HELP = (
+    "No OpenGL context could be created for off-screen rendering (MUJOCO_GL={backend!r}). "
+    "Set MUJOCO_GL=egl (Debian/Ubuntu packages libegl1 and libgl1-mesa-dri provide EGL, in "
+    "software on a machine without a GPU) or MUJOCO_GL=osmesa (package libosmesa6) before "
+    "importing aipol_mj."
+)
+
+
+def camera_names(env: control.Environment) -> list[str]:
+    """Names of the MJCF cameras of ``env``, in model order."""
+    model = env.physics.model
+    return [model.id2name(i, "camera") for i in range(model.ncam)]
+
+
+def named_policy(env: control.Environment, name: str, seed: int | None = 0) -> Policy:
+    """A dm_control policy (``time_step -> action``) among ``NAMED_POLICIES``.
+
+    ``'neutral'`` always takes the middle row of ``task.actions`` (no torque, no push, no lean);
+    ``'random'`` draws a row uniformly from a generator seeded by ``seed``.
+    """
+    actions = env.task.actions
+    if name == "neutral":
+        neutral = actions[len(actions) // 2]
+        return lambda time_step: neutral
+    if name == "random":
+        rng = np.random.default_rng(seed)
+        return lambda time_step: actions[rng.integers(len(actions))]
+    raise ValueError(f"Unknown policy {name!r}; valid: {', '.join(map(repr, NAMED_POLICIES))}.")
+
+
+def render_frame(
+    env: control.Environment, camera: str | int = 0, width: int = 320, height: int = 240
+) -> np.ndarray:
+    """One uint8 frame (height, width, 3) of ``env`` now, from ``camera``.
+
+    Raises:
+      ValueError: for an unknown camera or odd frame size (video codecs need even sizes).
+      RuntimeError: when no OpenGL context can be created, with what to install.
+    """
+    cameras = camera_names(env)
+    if isinstance(camera, str) and camera not in cameras:
+        raise ValueError(f"Unknown camera {camera!r}; valid: {', '.join(map(repr, cameras))}.")
+    if width <= 0 or height <= 0 or width % 2 or height % 2:
+        raise ValueError(f"Frame size must be positive and even, got {width} x {height}.")
+    try:
+        return env.physics.render(height=height, width=width, camera_id=camera)
+    except Exception as error:
+        if _is_gl_error(error):
+            backend = os.environ.get("MUJOCO_GL", "unset")
+            raise RuntimeError(_GL_HELP.format(backend=backend)) from error
+        raise
+
+
+def _is_gl_error(error: Exception) -> bool:
+    text = f"{type(error).__name__} {error}".lower()
+    return any(word in text for word in ("opengl", "egl", "glfw", "osmesa", "context"))
+
+
+def render_episode(
+    env: control.Environment,
+    policy: Policy,
+    *,
+    seconds: float | None = None,
+    camera: str | int = 0,
+    width: int = 320,
+    height: int = 240,
+    every: int = 1,
+    progress: bool = False,
+) -> np.ndarray:
+    """Runs one episode of ``env`` under ``policy`` and returns its frames (T, H, W, 3) uint8.
+
+    The episode starts with ``env.reset()`` and runs until it ends or ``seconds`` of simulated
+    time have passed; a frame every ``every`` control steps, the first of the reset state.
+    """
+    if every < 1:
+        raise ValueError(f"every must be a positive number of control steps, got {every}.")
+    max_steps = None if seconds is None else int(round(seconds / env.control_timestep()))
+    time_step = env.reset()
+    frames = [render_frame(env, camera, width, height)]
+    steps = 0
+    with tqdm(total=max_steps, desc="render", unit="step", disable=not progress) as bar:
+        while not time_step.last() and (max_steps is None or steps < max_steps):
+            time_step = env.step(policy(time_step))
+            steps += 1
+            if steps % every == 0 or time_step.last():
+                frames.append(render_frame(env, camera, width, height))
+            bar.update()
+    return np.stack(frames)
+
+
+def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path:
+    """Writes uint8 frames (T, H, W, 3) to an MP4 at ``path`` with imageio-ffmpeg's ffmpeg."""
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(
+            f"frames must be uint8 of shape (T, H, W, 3), got {frames.dtype} {frames.shape}."
+        )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    mediapy.write_video(path, frames, fps=fps)
+    return path
+
+
+def record_video(
+    env: control.Environment,
+    policy: Policy,
+    path: str | os.PathLike,
+    *,
+    seconds: float | None = None,
+    camera: str | int = 0,
+    width: int = 320,
+    height: int = 240,
+    progress: bool = False,
+) -> Path:
+    """Renders an episode of ``env`` under ``policy`` to the MP4 ``path``; returns the path.
+
+    The video plays in real time, at most `MAX_FPS` frames per second.
+    """
+    control_fps = 1.0 / env.control_timestep()
+    every = max(1, int(np.ceil(control_fps / MAX_FPS - 1e-9)))
+    frames = render_episode(
+        env,
+        policy,
+        seconds=seconds,
+        camera=camera,
+        width=width,
+        height=height,
+        every=every,
+        progress=progress,
+    )
+    return write_video(path, frames, fps=control_fps / every)
