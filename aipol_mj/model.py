@@ -26,6 +26,15 @@ _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 _WARMSTART = int(mujoco.mjtState.mjSTATE_WARMSTART)
 # Below this many physics steps per call, one thread beats a pool (thread start-up dominates).
 _SERIAL_STEPS = 20_000
+# MuJoCo resets a diverging simulation and only counts a warning; these mean divergence.
+_DIVERGENCE_WARNINGS = [
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
+]
 
 
 def _state_columns(model: mujoco.MjModel, spec: int) -> np.ndarray:
@@ -175,6 +184,8 @@ class TransitionModel:
         nstep = ctrl.shape[1]
 
         runner, datas = self._runner(batch * nstep)
+        for data in datas:
+            data.warning.number[:] = 0
         physics_out = np.empty((batch, nstep, len(self._physics_columns)))
         sensors_out = np.empty((batch, nstep, self._model.nsensordata))
         runner.rollout(
@@ -189,8 +200,11 @@ class TransitionModel:
             skip_checks=True,
         )
         sensors = sensors_out[:, self.n_sub_steps :: self.n_sub_steps]
-        if not np.all(np.isfinite(sensors)):
-            raise control.PhysicsError("The physics diverged in a predicted branch (NaN or inf).")
+        diverged = any(data.warning.number[_DIVERGENCE_WARNINGS].any() for data in datas)
+        if diverged or not np.all(np.isfinite(sensors)):
+            raise control.PhysicsError(
+                "The physics diverged in a predicted branch (bad qpos, qvel or qacc)."
+            )
         observations = self.observation_map.flat(sensors)
         goal = np.logical_or.accumulate(self.task.goal_reached(observations), axis=1)
         failed = np.logical_or.accumulate(self.task.failed(observations), axis=1)

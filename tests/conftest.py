@@ -1,0 +1,5 @@
+"""Shared test setup: off-screen rendering through EGL unless the caller chose a backend."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")

@@ -1,0 +1,74 @@
+"""The gymnasium environments."""
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import aipol_mj  # noqa: F401  (registers the ids)
+from aipol_mj import gym as aipol_gym
+from aipol_mj import suite
+
+_IDS = [i for i, task in aipol_gym.ENV_IDS.items() if task in suite.ALL_TASKS]
+
+
+@pytest.mark.parametrize("env_id", _IDS)
+def test_check_env_passes(env_id):
+    env = gymnasium.make(env_id, render_mode="rgb_array")
+    with pytest.warns(UserWarning):  # gymnasium warns about the unbounded Box, as for MuJoCo
+        check_env(env.unwrapped)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", _IDS)
+def test_spaces_render_and_fps(env_id):
+    env = gymnasium.make(f"aipol_mj:{env_id}", render_mode="rgb_array")
+    observation, info = env.reset(seed=0)
+    inner = env.unwrapped
+    assert isinstance(env.action_space, gymnasium.spaces.Discrete)
+    assert env.action_space.n == len(inner.task.actions)
+    assert observation.shape == env.observation_space.shape
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert inner.metadata["render_fps"] == round(1 / inner.dm_env.control_timestep())
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", _IDS)
+def test_reset_seed_gives_the_same_episode(env_id):
+    def episode(seed):
+        env = gymnasium.make(env_id)
+        observations = [env.reset(seed=seed)[0]]
+        env.action_space.seed(seed)
+        for _ in range(50):
+            observations.append(env.step(env.action_space.sample())[0])
+        return np.array(observations)
+
+    np.testing.assert_array_equal(episode(4), episode(4))
+
+
+def test_task_kwargs_pass_through_make():
+    env = gymnasium.make("aipol_mj/MountainCar-v0", friction=0.02, start="target")
+    assert env.unwrapped.task.friction == 0.02
+    observation, _ = env.reset(seed=0)
+    assert observation[0] == pytest.approx(0.5)
+
+
+def test_goal_terminates_and_time_limit_truncates():
+    env = gymnasium.make("aipol_mj/MountainCar-v0", start="target", time_limit=0.2)
+    env.reset(seed=0)
+    _, reward, terminated, truncated, _ = env.step(2)  # forward from the goal line
+    assert terminated and not truncated and reward == 1.0
+    env.reset(seed=0)
+    results = [env.step(1) for _ in range(10)]
+    assert results[-1][3] and not results[-1][2]
+    assert not any(r[3] for r in results[:-1])
+
+
+def test_invalid_action_and_render_mode_raise():
+    env = gymnasium.make("aipol_mj/Pendulum-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\[0, 2\]"):
+        env.unwrapped.step(3)
+    with pytest.raises(ValueError, match="rgb_array"):
+        aipol_gym.SuiteEnv("pendulum", "swingup", render_mode="human")
