@@ -114,3 +114,28 @@ def test_feature_columns_and_bounds_fit_the_observation(domain_task):
     assert low.shape == high.shape == (size,) and np.all(low < high)
     columns = env.task.feature_columns()
     assert len(columns) and columns.max() < size
+
+
+def test_wrong_action_shape_raises(domain_task):
+    env = suite.load(*domain_task)
+    env.reset()
+    with pytest.raises(ValueError, match=r"shape"):
+        env.step(np.zeros(env.task.actions.shape[1] + 1))
+
+
+def test_visualize_reward_colours_the_bodies(domain_task):
+    env = suite.load(*domain_task, visualize_reward=True)
+    env.reset()
+    time_step = env.step(env.task.actions[0])
+    colors = env.physics.named.model.mat_rgba
+    blend = time_step.reward**4
+    expected = blend * colors["self_highlight"] + (1 - blend) * colors["self_default"]
+    np.testing.assert_allclose(colors["self"], expected)
+
+
+def test_visualize_reward_highlights_the_upright_pendulum():
+    env = suite.load("pendulum", "swingup", task_kwargs={"start": "target"}, visualize_reward=True)
+    env.reset()
+    assert env.step(env.task.actions[1]).reward == 1.0
+    colors = env.physics.named.model.mat_rgba
+    np.testing.assert_array_equal(colors["self"], colors["self_highlight"])

@@ -147,6 +147,11 @@ class DiscreteActionTask(base.Task):
 
     def before_step(self, action, physics) -> None:
         action = np.asarray(action, dtype=float)
+        expected = self._actions.shape[1:]
+        if action.shape != expected:
+            raise ValueError(
+                f"action must have shape {expected} (a row of task.actions), got {action.shape}."
+            )
         noise = self.sample_noise() if self.noise_dim else None
         physics.set_control(self.control(action, noise))
 
