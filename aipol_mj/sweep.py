@@ -25,7 +25,6 @@ import dataclasses
 import hashlib
 import importlib
 import json
-import multiprocessing
 import os
 import socket
 import time
@@ -194,19 +193,21 @@ def execute_run(run: RunFunction, config: dict, seed: int) -> dict[str, Any]:
 
 
 class _LocalExecutor:
-    """One process per core (spawned: no forked MuJoCo or thread state)."""
+    """One process per core, from joblib's loky: fresh interpreters (no forked MuJoCo or thread
+    state) that do not re-run the caller's ``__main__``, reused from one sweep to the next."""
 
     def __init__(self, workers: int | None) -> None:
+        from joblib.externals.loky import get_reusable_executor
+
         self.workers = workers or _cpu_count()
-        self._pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
-        )
+        self._pool = get_reusable_executor(max_workers=self.workers)
 
     def submit(self, run: RunFunction, config: dict, seed: int) -> concurrent.futures.Future:
         return self._pool.submit(execute_run, run, config, seed)
 
     def shutdown(self, cancel: bool) -> None:
-        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        if cancel:  # stop the runs in flight too; the next sweep starts fresh workers
+            self._pool.shutdown(wait=False, kill_workers=True)
 
 
 class _RayExecutor:
@@ -345,7 +346,7 @@ def _fields_of(future: concurrent.futures.Future) -> dict[str, Any]:
     error = future.exception()
     if error is None:
         return future.result()
-    if isinstance(error, concurrent.futures.process.BrokenProcessPool):
+    if isinstance(error, concurrent.futures.BrokenExecutor):
         raise RuntimeError(
             "A worker process died (killed, or a crash in native code); the runs finished so "
             "far are saved, and rerunning the sweep resumes from them."

@@ -60,7 +60,7 @@ def test_q_values_vectorised_and_policy(learned):
     assert q.shape == (5, 7, 3)
     one = learned.q_values(grid[2, 3])
     np.testing.assert_allclose(one, q[2, 3])
-    np.testing.assert_array_equal(learned.policy(grid), q.argmax(axis=-1))
+    np.testing.assert_array_equal(learned.greedy_actions(grid), q.argmax(axis=-1))
     assert learned.act({"position": np.array([-0.5]), "velocity": np.array([0.0])}) in (0, 1, 2)
 
 

@@ -86,7 +86,9 @@ class SarsaLambda:
 
     ``fit(env)`` learns for ``config.episodes`` episodes on a suite environment and records
     ``steps_per_episode_`` and ``reached_goal_``; afterwards ``q_values``, ``state_value`` and
-    ``policy`` read the learned function on any flat observations, and ``act`` plays greedily.
+    ``greedy_actions`` read the learned function on any flat observations, ``act`` plays
+    greedily on one observation, ``act_now`` on the bound env's current state (`bind`), and
+    ``policy`` is a dm_control policy (``time_step`` -> action).
 
     Args:
       config: Hyper-parameters (the paper's by default).
@@ -144,6 +146,7 @@ class SarsaLambda:
             reached.append(bool(task.goal_reached(obs)))
         self.steps_per_episode_ = np.asarray(steps, dtype=int)
         self.reached_goal_ = np.asarray(reached, dtype=bool)
+        self._env = env
         return self
 
     def _tiles(self, observation) -> np.ndarray:
@@ -169,13 +172,34 @@ class SarsaLambda:
         """max_a Q(s, a), SARSA's estimate of V*(s) (minus the steps to the goal)."""
         return self.q_values(observations).max(axis=-1)
 
-    def policy(self, observations: np.ndarray) -> np.ndarray:
+    def greedy_actions(self, observations: np.ndarray) -> np.ndarray:
         """Greedy action indices of flat observations (..., obs_dim), first best on ties."""
         return self.q_values(observations).argmax(axis=-1)
 
     def act(self, observation: Mapping[str, np.ndarray] | np.ndarray) -> int:
         """The greedy action index for one observation (dict or flat), first best on ties."""
-        return int(self.policy(flat_observation(observation)))
+        return int(self.greedy_actions(flat_observation(observation)))
+
+    def bind(self, env: control.Environment) -> SarsaLambda:
+        """Acts in ``env`` from now on (`act_now`); `fit` binds the env it learned on."""
+        self._check_fitted()
+        self._env = env
+        return self
+
+    @property
+    def env(self) -> control.Environment | None:
+        """The env `act_now` reads (see `bind`)."""
+        return getattr(self, "_env", None)
+
+    def act_now(self) -> int:
+        """The greedy action index for the bound env's current observation."""
+        if self.env is None:
+            raise ValueError("The agent is bound to no env; call agent.bind(env) first.")
+        return self.act(self.env.task.get_observation(self.env.physics))
+
+    def policy(self, time_step) -> np.ndarray:
+        """A dm_control policy: ``time_step`` -> action (a row of ``task.actions``)."""
+        return self.actions_[self.act(time_step.observation)]
 
     # Persistence ---------------------------------------------------------------------------
 
