@@ -147,6 +147,8 @@ class SweepReport:
     skipped: int = 0
     failed: int = 0
     seconds: float = 0.0
+    #: Parallel workers the runs had (0 when nothing was left to run).
+    workers: int = 0
     errors: list[str] = dataclasses.field(default_factory=list)
 
     def __str__(self) -> str:
@@ -311,6 +313,7 @@ def run_sweep(
         report.seconds = time.perf_counter() - begin
         return report
     executor = _make_executor(backend, address, workers)
+    report.workers = executor.workers
     futures: dict[concurrent.futures.Future, tuple] = {}
     completed = False
     try:

@@ -54,6 +54,14 @@ def nan_run(config: dict, seed: int) -> dict:
     return {"value": float("nan")}
 
 
+def crashing_run(config: dict, seed: int) -> dict:
+    """Seed 1 kills its own worker process, as a crash in native code would."""
+    if seed == 1:
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGKILL)
+    return {"x": config["x"]}
+
+
 def _count(db: Path, status: str | None = None) -> int:
     with sqlite3.connect(db) as connection:
         if status is None:
@@ -108,6 +116,18 @@ def test_failed_runs_are_stored_and_the_sweep_goes_on(tmp_path):
     retried = run_sweep(experiments[0], db, workers=2, retry_failed=True, progress=False)
     assert (retried.executed, retried.failed) == (2, 2)
     assert _count(db) == 8
+
+
+def test_dead_worker_stops_the_sweep_and_keeps_finished_rows(tmp_path):
+    db = tmp_path / "sweep.sqlite"
+    experiment = Experiment("crash", crashing_run, [{"x": 1}], seeds=[0, 1, 2])
+    with pytest.raises(RuntimeError, match="worker process died.*resumes"):
+        run_sweep(experiment, db, workers=1, progress=False)
+    with ResultStore(db) as store:
+        assert [(r.seed, r.status) for r in store.records("crash")] == [(0, "finished")]
+    # Fresh workers serve the next sweep.
+    after = Experiment("after", product_run, [{"x": 2}], seeds=[0, 1])
+    assert run_sweep(after, db, workers=1, progress=False).executed == 2
 
 
 _KILLABLE_SWEEP = """
