@@ -15,9 +15,9 @@ import inspect
 
 from dm_control.rl import control
 
-from aipol_mj.suite import mountain_car, pendulum
+from aipol_mj.suite import bicycle, mountain_car, pendulum
 
-_DOMAINS = {"mountain_car": mountain_car, "pendulum": pendulum}
+_DOMAINS = {"bicycle": bicycle, "mountain_car": mountain_car, "pendulum": pendulum}
 
 
 def _tasks_by_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
