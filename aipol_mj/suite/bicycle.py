@@ -348,9 +348,9 @@ class Balance(common.DiscreteActionTask):
     )
     OBSERVATION_BOUNDS = {
         "tilt": ([-_MAX_TILT], [_MAX_TILT]),
-        "tilt_rate": ([-1.0], [1.0]),
+        "tilt_rate": ([-1.5], [1.5]),
         "handlebar": ([-0.5], [0.5]),
-        "handlebar_rate": ([-3.0], [3.0]),
+        "handlebar_rate": ([-2.0], [2.0]),
         "speed": ([0.9 * _DEFAULT_SPEED], [1.1 * _DEFAULT_SPEED]),
         "heading": ([-np.pi], [np.pi]),
     }
