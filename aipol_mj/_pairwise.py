@@ -55,28 +55,35 @@ class PairIndex:
         leaf_bits = min(leaf_bits, n_levels)
         # explicit pairs inside leaf blocks (ranks sharing their high bits)
         self.leaf_hi, self.leaf_lo = self._leaf_pairs(rank, g, leaf_bits)
+        # per level: sel marks the entry (u = f for lower members, v = f - margin for
+        # higher ones) each sample uses; base and nv_const fold the fixed block offsets
         self.levels = []
         for lev in range(leaf_bits, n_levels):
             block = g * (1 << max(n_levels - lev, 0)) + (rank >> (lev + 1))
             is_left = ((rank >> lev) & 1) == 0
-            # only blocks with both halves occupied matter
-            has_l = np.zeros(0)
             ub, inv = np.unique(block, return_inverse=True)
             has_l = np.bincount(inv, weights=is_left, minlength=ub.size) > 0
             has_r = np.bincount(inv, weights=~is_left, minlength=ub.size) > 0
-            keep = (has_l & has_r)[inv]
+            keep = (has_l & has_r)[inv]  # only blocks with both halves hold pairs
             if not keep.any():
                 continue
             members = np.flatnonzero(keep)
-            bk, left = inv[members], is_left[members]
-            ub2, bk = np.unique(bk, return_inverse=True)
-            nb = ub2.size
+            left = is_left[members]
+            bk = np.unique(inv[members], return_inverse=True)[1].ravel()
+            nb = int(bk.max()) + 1
             n_left = np.bincount(bk, weights=left, minlength=nb).astype(np.int64)
             n_right = np.bincount(bk, weights=~left, minlength=nb).astype(np.int64)
-            left_end = np.cumsum(n_left)  # lefts in blocks <= b
-            right_start = np.cumsum(n_right) - n_right  # rights in blocks < b
-            self.levels.append((members, bk.astype(np.int64), left,
-                                left_end[bk], right_start[bk]))
+            left_end = np.cumsum(n_left)[bk]  # lefts in blocks <= own block
+            right_start = (np.cumsum(n_right) - n_right)[bk]  # rights in blocks < own
+            sel = np.zeros(2 * n, dtype=bool)
+            sel[members + n * (~left)] = True
+            bk_el = np.zeros(n, dtype=np.uint16 if nb <= 1 << 16 else np.int64)
+            bk_el[members] = bk
+            base = np.zeros(n, dtype=np.int64)
+            base[members] = np.where(left, right_start, left_end)
+            left_el = np.zeros(n, dtype=bool)
+            left_el[members] = left
+            self.levels.append((sel, bk_el, base, left_el, int(left_end[~left].sum())))
 
     @staticmethod
     def _leaf_pairs(rank: np.ndarray, g: np.ndarray, leaf_bits: int):
@@ -103,55 +110,58 @@ class PairIndex:
             return e, e
         return np.concatenate(his), np.concatenate(los)
 
-    def violations(self, f: np.ndarray, margin: float = 1.0,
-                   inclusive: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Per sample: #pairs where it is the higher member with ``f_i - f_j < margin``
-        (``<=`` if ``inclusive``) as ``cnt_hi``, and #such pairs where it is the lower
-        member as ``cnt_lo``."""
+    def count(self, f: np.ndarray, margin: float = 1.0,
+              inclusive: bool = False) -> tuple[np.ndarray, int]:
+        """Pairs (i higher, j lower) with ``f_j > f_i - margin`` (``>=`` if ``inclusive``).
+
+        Returns ``c`` with ``c_k`` = #such pairs where ``k`` is the higher member minus #such
+        pairs where it is the lower member, and the number of such pairs.
+        """
         n = self.n
         f = np.asarray(f, dtype=float)
-        cnt_hi = np.zeros(n, dtype=np.int64)
-        cnt_lo = np.zeros(n, dtype=np.int64)
+        c = np.zeros(n)
+        nv = 0
         if self.leaf_hi.size:
             # same arithmetic as the sorted path (f_j vs f_i - margin), so both agree at ties
             fj, vi = f[self.leaf_lo], f[self.leaf_hi] - margin
             v = fj >= vi if inclusive else fj > vi
-            cnt_hi += np.bincount(self.leaf_hi[v], minlength=n)
-            cnt_lo += np.bincount(self.leaf_lo[v], minlength=n)
+            c += np.bincount(self.leaf_hi, weights=v, minlength=n)
+            c -= np.bincount(self.leaf_lo, weights=v, minlength=n)
+            nv += int(np.count_nonzero(v))
         if not self.levels:
-            return cnt_hi, cnt_lo
-        # global ranks of u = f (lower members) and v = f - margin (higher members); a
-        # stable sort puts u before v on ties, so "u after v" means u > v strictly
-        # (v first for the inclusive count: u >= v).
-        vals = np.concatenate([f - margin, f] if inclusive else [f, f - margin])
-        order = np.argsort(vals, kind="stable")
-        pos = np.empty(2 * n, dtype=np.int64)
-        pos[order] = np.arange(2 * n)
-        pos_u, pos_v = (pos[n:], pos[:n]) if inclusive else (pos[:n], pos[n:])
-        for members, bk, left, left_end, right_start in self.levels:
-            key = bk * (2 * n) + np.where(left, pos_u[members], pos_v[members])
-            o = np.argsort(key)
-            ls = left[o]
+            return c, nv
+        # merge u = f and v = f - margin into one order; on ties u goes first (strict count:
+        # "u after v" means u > v) or last (inclusive count: u >= v)
+        srt = np.argsort(f)
+        us = f[srt]
+        vs = us - margin
+        k = np.arange(n)
+        side_u, side_v = ("right", "left") if inclusive else ("left", "right")
+        order = np.empty(2 * n, dtype=np.int64)
+        order[k + np.searchsorted(vs, us, side_u)] = srt
+        order[k + np.searchsorted(us, vs, side_v)] = srt + n
+        steps = np.arange(1, n + 1)
+        for sel, bk_el, base, left_el, nv_const in self.levels:
+            els = order[sel[order]] % n  # this level's entries, in merged order
+            o = els[np.argsort(bk_el[els], kind="stable")]  # then by block (radix sort)
+            ls = left_el[o]
             cl = np.cumsum(ls)
-            cr = np.arange(1, o.size + 1) - cl
-            hi = np.where(ls, 0, left_end[o] - cl)  # lefts after a right, same block
-            lo = np.where(ls, cr - right_start[o], 0)  # rights before a left, same block
-            mo = members[o]
-            cnt_hi[mo] += hi
-            cnt_lo[mo] += lo
-        return cnt_hi, cnt_lo
+            # a right counts the lefts after it in its block, a left the rights before it
+            c[o] += base[o] + np.where(ls, cl - steps[: o.size], -cl)
+            nv += nv_const - int(cl[~ls].sum())
+        return c, nv
 
 
-def hinge_oracle(index: PairIndex, f: np.ndarray) -> tuple[float, np.ndarray, int]:
-    """Sum over pairs of ``max(0, 1 - (f_i - f_j))``, its gradient in ``f`` (as ``-c``) and
-    the number of violated pairs. ``c = cnt_hi - cnt_lo``, so the loss is ``nv - c @ f``."""
-    hi, lo = index.violations(f, 1.0)
-    c = (hi - lo).astype(float)
-    nv = int(hi.sum())
-    return float(nv - c @ f), c, nv
+def hinge_oracle(index: PairIndex, f: np.ndarray) -> tuple[float, np.ndarray]:
+    """Sum over pairs of ``max(0, 1 - (f_i - f_j))`` and ``c`` with gradient ``-c`` in f.
+
+    The violated pairs give ``c`` (see :meth:`PairIndex.count`), and the loss is
+    ``nv - c @ f`` for ``nv`` violated pairs.
+    """
+    c, nv = index.count(f, 1.0)
+    return float(nv - c @ f), c
 
 
 def count_misordered(index: PairIndex, f: np.ndarray) -> int:
     """Number of pairs with ``f_i <= f_j`` (not strictly in the order of ``y``)."""
-    hi, _ = index.violations(f, 0.0, inclusive=True)
-    return int(hi.sum())
+    return index.count(f, 0.0, inclusive=True)[1]

@@ -1,8 +1,8 @@
 """Cutting-plane solver for ``min_w 1/2 ||w||^2 + R(w)``, ``R`` convex piecewise linear.
 
 ``R`` is only seen through an oracle returning its value and a subgradient at ``w``. The
-method is OCAS (Franc & Sonnenburg, JMLR 2009), i.e. Joachims' 1-slack cutting planes
-(SVM-perf, 2006) with a line search through the best point so far: every oracle call gives
+method is Joachims' 1-slack cutting planes (SVM-perf, 2006), stabilised around the best
+point so far as in OCAS (Franc & Sonnenburg, JMLR 2009): every oracle call gives
 a plane ``R(v) >= a @ v + b``; the minimiser of ``1/2 ||v||^2 + max_k (a_k @ v + b_k)``
 (a small QP over the planes, solved in its dual on the simplex) gives a lower bound ``LB``
 on the optimum and the best evaluated point an upper bound ``UB``. The solver stops when
@@ -19,150 +19,147 @@ import numpy as np
 Oracle = Callable[[np.ndarray], tuple[float, np.ndarray]]
 
 
-def simplex_qp(G: np.ndarray, b: np.ndarray, alpha: np.ndarray,
-               max_iter: int = 500) -> np.ndarray:
-    """Maximise ``b @ a - 1/2 a @ G @ a`` over the simplex (primal active set method).
+def _sum_zero_basis(s: int) -> np.ndarray:
+    """Orthonormal basis (s, s - 1) of the vectors summing to zero (Householder)."""
+    v = np.ones(s)
+    v[0] += np.sqrt(s)
+    H = np.eye(s) - 2.0 * np.outer(v, v) / (v @ v)  # maps e_0 to -ones / sqrt(s)
+    return H[:, 1:]
 
-    ``alpha`` is a feasible warm start. Each step solves the equality-constrained problem
-    on the current support, then either drops a blocking index or adds the index whose
-    multiplier is most negative; at most a few steps per new plane with a warm start.
+
+def _kkt_step(G, b, alpha, S, grad, curv_tol, grad_tol):
+    """Step towards the optimum on the support S: (direction, step length to take in full).
+
+    The KKT system of the equality-constrained problem is solved directly when it is
+    regular (the common case); when it is singular, the step follows the eigenvectors of
+    the reduced Hessian: a Newton step in its range, or a linear ascent to the boundary
+    along a flat direction. Returns (None, 0) when S is already optimal.
+    """
+    s = S.size
+    kkt = np.zeros((s + 1, s + 1))
+    kkt[:s, :s] = G[np.ix_(S, S)]
+    kkt[:s, s] = kkt[s, :s] = 1.0
+    rhs = np.append(b[S], 1.0)
+    with np.errstate(all="ignore"):
+        try:
+            x = np.linalg.solve(kkt, rhs)[:s]
+            # a nearly singular system shows as a huge solution (alpha lies in [0, 1])
+            regular = bool(np.all(np.isfinite(x))) and float(np.max(np.abs(x))) < 1e8
+        except np.linalg.LinAlgError:
+            regular = False
+    if regular:
+        d = x - alpha[S]
+        return (None, 0.0) if np.max(np.abs(d)) <= 1e-12 else (d, 1.0)
+    Z = _sum_zero_basis(s)
+    h, V = np.linalg.eigh(Z.T @ kkt[:s, :s] @ Z)
+    gv = V.T @ (Z.T @ grad[S])
+    flat = h <= curv_tol
+    if np.any(flat & (np.abs(gv) > grad_tol)):
+        return Z @ (V[:, flat] @ gv[flat]), np.inf  # linear ascent: go to the boundary
+    d = Z @ (V[:, ~flat] @ (gv[~flat] / h[~flat]))  # Newton step
+    return (None, 0.0) if np.max(np.abs(d)) <= 1e-12 else (d, 1.0)
+
+
+def simplex_qp(G: np.ndarray, b: np.ndarray, alpha: np.ndarray,
+               max_iter: int | None = None) -> np.ndarray:
+    """Maximise ``b @ a - 1/2 a @ G @ a`` over the simplex, ``G`` positive semi-definite.
+
+    Primal active-set method from the feasible warm start ``alpha``: step towards the
+    optimum on the support (:func:`_kkt_step`; G is often singular: planes outnumber the
+    features, or repeat), drop an index that blocks the step, and add the index with the
+    largest gradient once the support is optimal. Any feasible ``alpha`` gives a valid
+    lower bound, so an early stop only weakens the bound.
     """
     k = b.size
-    alpha = alpha.copy()
+    alpha = np.asarray(alpha, dtype=float).copy()
     support = alpha > 0
-    scale = max(float(np.max(np.abs(np.diag(G)))), float(np.max(np.abs(b))), 1e-300)
-    tol = 1e-13 * scale
-    for _ in range(max_iter):
+    g_scale = max(float(np.max(np.abs(np.diag(G)))), 1e-300)
+    curv_tol = 1e-11 * g_scale
+    grad_tol = 1e-13 * (g_scale + float(np.max(np.abs(b))))
+    at_optimum = False  # on the support, after a full Newton step
+    for _ in range(max_iter or 10 * k + 100):
         S = np.flatnonzero(support)
-        s = S.size
-        kkt = np.zeros((s + 1, s + 1))
-        kkt[:s, :s] = G[np.ix_(S, S)]
-        kkt[:s, s] = kkt[s, :s] = 1.0
-        rhs = np.append(b[S], 1.0)
-        try:
-            sol = np.linalg.solve(kkt, rhs)
-            if not np.all(np.isfinite(sol)):
-                raise np.linalg.LinAlgError
-        except np.linalg.LinAlgError:
-            sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
-        x = sol[:s]
-        if np.all(x >= 0):
-            alpha[:] = 0.0
-            alpha[S] = x
-            grad = b - G @ alpha  # ascent direction per coordinate
-            mu = np.max(grad[S]) if s else -np.inf
-            grad[S] = -np.inf
-            j = int(np.argmax(grad))
-            if k == s or grad[j] <= mu + tol:
+        grad = b - G @ alpha
+        d = None
+        if S.size > 1 and not at_optimum:
+            d, full = _kkt_step(G, b, alpha, S, grad, curv_tol, grad_tol)
+        at_optimum = False
+        if d is None:  # optimal on the support: check the others
+            mu = float(np.max(grad[S]))
+            out = np.where(support, -np.inf, grad)
+            j = int(np.argmax(out))
+            if out[j] <= mu + grad_tol:
                 return alpha
             support[j] = True
+            continue
+        neg = d < 0
+        steps = alpha[S][neg] / -d[neg]
+        t = min(full, float(np.min(steps))) if steps.size else full
+        a_S = alpha[S] + t * d
+        a_S[a_S <= 1e-15 * max(1.0, float(np.max(a_S)))] = 0.0
+        if t < full:  # the blocking index leaves the support
+            a_S[np.flatnonzero(neg)[np.argmin(steps)]] = 0.0
         else:
-            d = x - alpha[S]
-            neg = d < 0
-            t = np.min(alpha[S][neg] / -d[neg])
-            alpha[S] += min(t, 1.0) * d
-            alpha[S] = np.where(alpha[S] <= 1e-15, 0.0, alpha[S])
-            alpha /= alpha.sum()
-            support = alpha > 0
+            at_optimum = True
+        alpha[S] = np.maximum(a_S, 0.0)
+        alpha /= alpha.sum()
+        support = alpha > 0
     return alpha
 
 
 def minimize_cutting_planes(oracle: Oracle, dim: int, tol: float = 1e-4,
                             max_iter: int = 1000, mu: float = 0.1,
-                            max_planes: int = 400, ls_steps: int = 3) -> dict:
+                            max_age: int = 50) -> dict:
     """Minimise ``1/2 ||w||^2 + R(w)`` to a relative duality gap ``tol`` (see module doc).
 
-    Returns a dict with ``w``, ``objective`` (UB), ``lower_bound`` (LB), ``n_iter`` and
-    ``converged``.
+    Each iteration evaluates the model minimiser ``w_c`` and adds the plane at
+    ``(1 - mu) * w_best + mu * w_c`` (OCAS's choice, without its line search, which costs
+    more oracle calls than it saves here). Planes unused for ``max_age`` iterations are
+    dropped. Returns a dict with ``w``, ``objective`` (UB), ``lower_bound`` (LB),
+    ``n_iter`` and ``converged``.
     """
     w_best = np.zeros(dim)
     r0, g0 = oracle(w_best)
     f_best = r0
-    g_best = g0
     scale = max(r0, 1e-300)  # planes are stored divided by F(0) for conditioning
-    A = [g0 / np.sqrt(scale)]
-    B = [(r0 - g0 @ w_best) / scale]
-    # the zero plane (R >= 0) keeps the model bounded
-    A.insert(0, np.zeros(dim))
-    B.insert(0, 0.0)
-    G = np.zeros((2, 2))
-    G[1, 1] = A[1] @ A[1]
+    # planes a @ w + b (scaled); the zero plane (R >= 0) keeps the model bounded
+    A = np.zeros((2, dim))
+    A[1] = g0 / np.sqrt(scale)
+    B = np.array([0.0, r0 / scale])
+    G = A @ A.T
     alpha = np.array([0.0, 1.0])
     age = np.zeros(2, dtype=int)
-    lb = 0.0
-    converged = False
-    it = 0
-    for it in range(1, max_iter + 1):
-        b = np.asarray(B)
-        alpha = simplex_qp(G, b, alpha)
-        Am = np.asarray(A)
-        w_c = -(alpha @ Am) * np.sqrt(scale)
-        lb = max(lb, scale * (b @ alpha - 0.5 * alpha @ G @ alpha))
+    lb, n_iter, converged = 0.0, 0, False
+    while n_iter < max_iter:
+        n_iter += 1
+        alpha = simplex_qp(G, B, alpha)
+        w_c = -(alpha @ A) * np.sqrt(scale)
+        lb = max(lb, scale * (B @ alpha - 0.5 * alpha @ G @ alpha))
         if f_best - lb <= tol * f_best:
             converged = True
             break
         r_c, g_c = oracle(w_c)
         f_c = 0.5 * w_c @ w_c + r_c
-        # line search on the segment w_best -> w_c (derivative is monotone)
-        d = w_c - w_best
-        dd, wd = d @ d, w_best @ d
-        h0, h1 = wd + g_best @ d, dd + wd + g_c @ d
-        cand = [(f_c, w_c, g_c)]
-        if h0 < 0 < h1:
-            lo, hi, hlo, hhi = 0.0, 1.0, h0, h1
-            for _ in range(ls_steps):
-                t = lo + (hi - lo) * (-hlo) / (hhi - hlo)
-                w_t = w_best + t * d
-                r_t, g_t = oracle(w_t)
-                cand.append((0.5 * w_t @ w_t + r_t, w_t, g_t))
-                ht = t * dd + wd + g_t @ d
-                if ht < 0:
-                    lo, hlo = t, ht
-                else:
-                    hi, hhi = t, ht
-                if hi - lo < 1e-3:
-                    break
-        f_new, w_new, g_new = min(cand, key=lambda c: c[0])
-        if f_new < f_best:
-            f_best, w_best, g_best = f_new, w_new, g_new
-        # new plane near the best point (OCAS), or at w_c when that is the best point
-        if w_best is w_c:
+        if f_c < f_best:
+            f_best, w_best = f_c, w_c
             w_p, r_p, g_p = w_c, r_c, g_c
         else:
             w_p = (1 - mu) * w_best + mu * w_c
             r_p, g_p = oracle(w_p)
             f_p = 0.5 * w_p @ w_p + r_p
             if f_p < f_best:
-                f_best, w_best, g_best = f_p, w_p, g_p
-        a_new = g_p / np.sqrt(scale)
-        b_new = (r_p - g_p @ w_p) / scale
-        # drop planes unused for long, keep the model small
+                f_best, w_best = f_p, w_p
         age = np.where(alpha > 0, 0, age + 1)
-        keep = (age < 50) | (np.arange(len(A)) == 0)
-        if len(A) >= max_planes:
-            keep &= np.arange(len(A)) >= 0
-            order = np.argsort(-age)
-            keep[order[: len(A) - max_planes + 1]] = False
-            keep[0] = True
-        if not keep.all():
-            idx = np.flatnonzero(keep)
-            A = [A[i] for i in idx]
-            B = [B[i] for i in idx]
-            G = G[np.ix_(idx, idx)]
-            alpha = alpha[idx]
-            alpha /= alpha.sum()
-            age = age[idx]
-        Am = np.asarray(A)
-        col = Am @ a_new
-        k = len(A)
-        G2 = np.empty((k + 1, k + 1))
-        G2[:k, :k] = G
-        G2[:k, k] = G2[k, :k] = col
-        G2[k, k] = a_new @ a_new
-        G = G2
-        A.append(a_new)
-        B.append(b_new)
+        keep = age < max_age
+        keep[0] = True
+        A, B, G, alpha, age = A[keep], B[keep], G[np.ix_(keep, keep)], alpha[keep], age[keep]
+        alpha /= alpha.sum()
+        a_new = g_p / np.sqrt(scale)
+        col = A @ a_new
+        G = np.block([[G, col[:, None]], [col[None, :], np.array([[a_new @ a_new]])]])
+        A = np.vstack([A, a_new])
+        B = np.append(B, (r_p - g_p @ w_p) / scale)
         alpha = np.append(alpha, 0.0)
         age = np.append(age, 0)
-    return {"w": w_best, "objective": f_best, "lower_bound": lb, "n_iter": it,
+    return {"w": w_best, "objective": f_best, "lower_bound": lb, "n_iter": n_iter,
             "converged": converged}

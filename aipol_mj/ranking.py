@@ -1,0 +1,376 @@
+"""Ranking-SVM with a Gaussian kernel for AIPoL's pseudo-value U and pseudo Q-value Q.
+
+:class:`RankSVM` solves the learning-to-rank problems of the paper (Sebag et al., ECML-PKDD
+2016, Eq. 3 and 9) exactly, over all ordered pairs, without listing them: one pass costs
+O(n log n) in time and O(n) in memory for the pairs (see :mod:`aipol_mj._pairwise`), the
+features cost O(n * m) for ``m`` kernel landmarks.
+
+Typical use, one counter-demonstration ``states`` (earlier states rank higher)::
+
+    U = RankSVM(C=1.0, gamma="median", random_state=0).fit(states, -np.arange(len(states)))
+    pseudo_value = U.decision_function(new_states)
+"""
+
+from __future__ import annotations
+
+import numbers
+import warnings
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.metrics.pairwise import euclidean_distances, rbf_kernel
+from sklearn.utils import check_random_state
+from sklearn.utils.validation import (
+    check_array,
+    check_consistent_length,
+    check_is_fitted,
+    validate_data,
+)
+from threadpoolctl import threadpool_limits
+
+from aipol_mj._pairwise import PairIndex, count_misordered, hinge_oracle
+from aipol_mj._solver import minimize_cutting_planes
+
+__all__ = ["RankSVM", "median_gamma", "pair_accuracy", "ranking_hinge_loss"]
+
+# Exact kernel up to this many samples; above it, Nystroem landmarks (see n_components).
+EXACT_MAX_SAMPLES = 500
+# Kernel eigen-directions below this fraction of the largest eigenvalue are dropped: they
+# are rounding noise of the eigendecomposition and would blow up out-of-sample scores.
+_EIG_RTOL = 1e-10
+_CHUNK = 1 << 22  # kernel entries computed at once when mapping many samples
+
+# scikit-learn's estimator checks: every check of parametrize_with_checks passes (the estimator
+# type is None: a ranker is neither a regressor nor a classifier), and so do the regressor
+# checks about a real-valued y (check_regressors_int, check_supervised_y_2d). Expected to fail:
+SKIPPED_CHECKS: dict[str, str] = {}
+# Regressor checks that do not apply to a ranker, hence not run:
+NOT_APPLICABLE_CHECKS: dict[str, str] = {
+    "check_regressors_train": "asserts an R^2 score; a ranker's score is a pair accuracy",
+    "check_regressors_no_decision_function": "a ranker's output is its decision_function",
+    "check_regressor_multioutput": "one ranking per fit: y must be 1-D",
+    "check_sample_weight_equivalence_*": "no per-sample weights; fit_pairs weights pairs",
+}
+
+
+def default_n_components(n_samples: int) -> int:
+    """Landmarks used by ``n_components='auto'``: all samples up to
+    :data:`EXACT_MAX_SAMPLES` (exact kernel), else ``max(500, 5 * sqrt(n))``."""
+    if n_samples <= EXACT_MAX_SAMPLES:
+        return n_samples
+    return min(n_samples, max(EXACT_MAX_SAMPLES, int(5 * np.sqrt(n_samples))))
+
+
+def median_gamma(X: np.ndarray, random_state=None, max_samples: int = 1000) -> float:
+    """Median heuristic: ``1 / median ||x_i - x_j||^2`` over pairs of distinct rows.
+
+    Uses a random subset of ``max_samples`` rows when X is larger; returns 1.0 when all
+    rows coincide.
+    """
+    X = check_array(X)
+    if X.shape[0] > max_samples:
+        rng = check_random_state(random_state)
+        X = X[rng.choice(X.shape[0], max_samples, replace=False)]
+    d2 = euclidean_distances(X, squared=True)[np.triu_indices(X.shape[0], 1)]
+    d2 = d2[d2 > 0]
+    return 1.0 / float(np.median(d2)) if d2.size else 1.0
+
+
+def _pair_index(y, groups, n: int) -> PairIndex:
+    y = np.asarray(y, dtype=float).ravel()
+    if groups is not None:
+        groups = np.asarray(groups).ravel()
+        check_consistent_length(y, groups)
+    if y.shape[0] != n:
+        raise ValueError(f"y has {y.shape[0]} values but there are {n} samples.")
+    return PairIndex(y, groups)
+
+
+def pair_accuracy(y, scores, groups=None) -> float:
+    """Fraction of the pairs ``y_i > y_j`` (same group) with ``scores_i > scores_j``.
+
+    Ties in ``scores`` count as errors, ties in ``y`` give no pair. O(n log n).
+    """
+    scores = check_array(scores, ensure_2d=False, dtype=float).ravel()
+    index = _pair_index(y, groups, scores.shape[0])
+    if index.n_pairs == 0:
+        raise ValueError("No ordered pair: y takes a single value in every group.")
+    return 1.0 - count_misordered(index, scores) / index.n_pairs
+
+
+def ranking_hinge_loss(y, scores, groups=None) -> float:
+    """Sum over pairs ``y_i > y_j`` (same group) of ``max(0, 1 - (scores_i - scores_j))``,
+    the loss of the paper's Eq. 4 (with ``y = -t``), in O(n log n)."""
+    scores = check_array(scores, ensure_2d=False, dtype=float).ravel()
+    return hinge_oracle(_pair_index(y, groups, scores.shape[0]), scores)[0]
+
+
+class RankSVM(BaseEstimator):
+    """Ranking-SVM with a Gaussian kernel, fitted over all pairs in O(n log n) per pass.
+
+    Learns ``f(x) = sum_k dual_coef_[k] * k(landmarks_[k], x)`` minimising
+
+        1/2 ||f||_H^2 + C * sum_{pairs (i, j)} max(0, 1 - (f(x_i) - f(x_j)))
+
+    where the pairs are every ``(i, j)`` of one group with ``y_i > y_j`` (:meth:`fit`; for a
+    counter-demonstration ``y = -t``, so earlier states rank higher: paper Eq. 4), or an
+    explicit weighted list (:meth:`fit_pairs`, paper Eq. 10). There is no intercept: scores
+    are only defined up to a constant and only their order matters.
+
+    Parameters
+    ----------
+    C : float, default=1.0
+        Weight of the summed pair losses (the paper's C, Table 1). Note the loss is a sum,
+        not a mean: a CD of 1,000 states holds 499,500 pairs.
+    gamma : float or "median", default=1.0
+        Kernel ``k(x, x') = exp(-gamma * ||x - x'||^2)``, with ``gamma = 1 / sigma^2`` as in
+        the paper's Table 1. ``"median"``: ``1 / median ||x_i - x_j||^2`` over the training
+        rows (:func:`median_gamma`). Ignored by the linear kernel.
+    kernel : {"rbf", "linear"}, default="rbf"
+        ``"linear"`` fits ``f(x) = coef_ @ x``.
+    n_components : int or "auto", default="auto"
+        Number of kernel landmarks. With ``m >= n_samples`` the kernel is exact (features
+        from the eigendecomposition of the full kernel matrix, O(n^2) memory); otherwise
+        Nystroem features on ``m`` training rows drawn at random (O(n * m) memory).
+        ``"auto"``: exact up to 500 samples, then ``max(500, 5 * sqrt(n))`` landmarks
+        (:func:`default_n_components`). On 1,000-state CDs the Nystroem objective is within
+        1e-4 of the exact one (``benchmarks/ranking.py`` prints it).
+    tol : float, default=1e-4
+        Stopping rule: the solver stops when ``(UB - LB) / UB <= tol``, UB the objective of
+        the returned solution and LB a lower bound on the optimum from the cutting-plane
+        model, so the returned objective is within ``tol`` (relative) of the optimum over the
+        features (exact kernel or Nystroem).
+    max_iter : int, default=1000
+        Maximal number of cutting-plane iterations (two O(n log n) passes each); a
+        ConvergenceWarning reports the gap reached if it runs out.
+    random_state : int, RandomState instance or None, default=None
+        Draws the Nystroem landmarks and the rows of the median heuristic.
+
+    Attributes
+    ----------
+    gamma_ : float
+        Kernel coefficient used (after the median heuristic); None for the linear kernel.
+    landmarks_ : ndarray of shape (n_components_, n_features_in_)
+        Kernel centres (rbf kernel only).
+    dual_coef_ : ndarray of shape (n_components_,)
+        Weights of the kernel centres (rbf kernel only).
+    coef_ : ndarray of shape (n_features_in_,)
+        Weights of the linear kernel (linear kernel only).
+    n_components_ : int
+        Number of landmarks used (rbf kernel only).
+    n_features_in_ : int
+        Number of features seen during fit.
+    feature_names_in_ : ndarray of shape (n_features_in_,)
+        Names of the features, when X had string column names.
+    n_pairs_ : int or float
+        Number of constrained pairs (their total weight for :meth:`fit_pairs`).
+    objective_ : float
+        Objective value reached (over the features used).
+    duality_gap_ : float
+        Its certified distance to the optimum (UB - LB).
+    n_iter_ : int
+        Cutting-plane iterations run.
+
+    Notes
+    -----
+    Solver: OCAS (Franc & Sonnenburg, 2009), i.e. Joachims' 1-slack cutting planes
+    (SVM-perf, 2006) stabilised around the best point, over explicit kernel features. Each
+    iteration needs the loss and a subgradient over all pairs; both follow from per-sample
+    counts of violated pairs, found by sorting (as in Joachims 2006 and Airola et al. 2011)
+    in O(n log n) without listing the pairs.
+
+    scikit-learn's estimator checks all pass; ``NOT_APPLICABLE_CHECKS`` lists the regressor
+    checks not run, and why (a ranker's score is a pair accuracy, not an R^2).
+    """
+
+    def __init__(self, C=1.0, gamma=1.0, kernel="rbf", n_components="auto", tol=1e-4,
+                 max_iter=1000, random_state=None):
+        self.C = C
+        self.gamma = gamma
+        self.kernel = kernel
+        self.n_components = n_components
+        self.tol = tol
+        self.max_iter = max_iter
+        self.random_state = random_state
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.required = True
+        return tags
+
+    # validation -------------------------------------------------------------------------
+
+    def _check_params(self) -> None:
+        def positive(name, value):
+            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                    or not np.isfinite(value) or value <= 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
+
+        positive("C", self.C)
+        positive("tol", self.tol)
+        if self.kernel not in ("rbf", "linear"):
+            raise ValueError(f"Unknown kernel {self.kernel!r}; use 'rbf' or 'linear'.")
+        if not (isinstance(self.gamma, str) and self.gamma == "median"):
+            if isinstance(self.gamma, str):
+                raise ValueError(f"gamma must be a positive number or 'median', got "
+                                 f"{self.gamma!r}.")
+            positive("gamma", self.gamma)
+        for name, value in (("max_iter", self.max_iter), ("n_components", self.n_components)):
+            if name == "n_components" and isinstance(value, str) and value == "auto":
+                continue
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ValueError(f"{name} must be a positive integer"
+                                 f"{' or auto' if name == 'n_components' else ''}, "
+                                 f"got {value!r}.")
+
+    # features -----------------------------------------------------------------------------
+
+    def _features(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Features Phi with ``Phi @ w = f(X)`` and ``||w|| = ||f||_H``; sets the kernel
+        attributes and returns the projection turning ``w`` into ``dual_coef_``."""
+        if self.kernel == "linear":
+            self.gamma_ = None
+            return X, None
+        rng = check_random_state(self.random_state)
+        n = X.shape[0]
+        self.gamma_ = (median_gamma(X, rng) if isinstance(self.gamma, str)
+                       else float(self.gamma))
+        m = default_n_components(n) if self.n_components == "auto" else self.n_components
+        m = min(int(m), n)
+        Z = X if m == n else X[np.sort(rng.choice(n, m, replace=False))]
+        lam, U = np.linalg.eigh(rbf_kernel(Z, Z, gamma=self.gamma_))
+        keep = lam > _EIG_RTOL * lam[-1]
+        lam, U = lam[keep], U[:, keep]
+        proj = U / np.sqrt(lam)
+        # K = U diag(lam) U^T: the exact features of the landmarks are U sqrt(lam)
+        Phi = U * np.sqrt(lam) if m == n else self._kernel_map(X, Z, proj)
+        self.landmarks_ = Z
+        self.n_components_ = m
+        return Phi, proj
+
+    def _kernel_map(self, X: np.ndarray, Z: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """``k(X, Z) @ right`` in row chunks, never holding more than _CHUNK kernel values."""
+        out = np.empty((X.shape[0],) + right.shape[1:])
+        step = max(1, _CHUNK // max(Z.shape[0], 1))
+        for s in range(0, X.shape[0], step):
+            out[s:s + step] = rbf_kernel(X[s:s + step], Z, gamma=self.gamma_) @ right
+        return out
+
+    # fitting ------------------------------------------------------------------------------
+
+    def fit(self, X, y, groups=None) -> RankSVM:
+        """Fit on all pairs ``(i, j)`` of a group with ``y_i > y_j`` (paper Eq. 4).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,)
+            Higher is better; ties give no pair. For a counter-demonstration, ``y = -t``.
+        groups : array-like of shape (n_samples,), default=None
+            Pairs are formed only inside a group (e.g. one group per CD).
+        """
+        self._check_params()
+        X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True,
+                             ensure_min_samples=2)
+        index = _pair_index(y, groups, X.shape[0])
+        if index.n_pairs == 0:
+            raise ValueError("No ordered pair to fit: y takes a single value in every group.")
+        Phi, proj = self._features(X)
+        C = float(self.C)
+
+        def oracle(w):
+            f = Phi @ w
+            loss, c = hinge_oracle(index, f)
+            return C * loss, -C * (Phi.T @ c)
+
+        self.n_pairs_ = index.n_pairs
+        return self._solve(oracle, Phi, proj)
+
+    def fit_pairs(self, X, pairs, sample_weight=None) -> RankSVM:
+        """Fit on explicit pairs: ``X[i]`` should rank above ``X[j]`` for each ``(i, j)``.
+
+        Minimises ``1/2 ||f||^2 + C * sum_p s_p max(0, 1 - (f(x_i) - f(x_j)))``, the
+        weighted pairwise loss of the paper's Eq. 10 (filtered constraints of Q).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        pairs : array-like of int, shape (n_pairs, 2)
+            Row indices into X, higher-ranked first.
+        sample_weight : array-like of shape (n_pairs,), default=None
+            Non-negative weight ``s_p`` of each pair (1 by default).
+        """
+        self._check_params()
+        X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
+        n = X.shape[0]
+        pairs = np.asarray(pairs)
+        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0:
+            raise ValueError(f"pairs must have shape (n_pairs, 2), got {pairs.shape}.")
+        if not np.issubdtype(pairs.dtype, np.integer):
+            if not np.all(np.isfinite(pairs)) or np.any(pairs != np.round(pairs)):
+                raise ValueError("pairs must hold integer row indices.")
+            pairs = pairs.astype(np.int64)
+        if pairs.min() < 0 or pairs.max() >= n:
+            raise ValueError(f"pairs index rows outside X: indices must lie in [0, {n}), got "
+                             f"[{pairs.min()}, {pairs.max()}].")
+        hi, lo = pairs[:, 0].astype(np.intp), pairs[:, 1].astype(np.intp)
+        if np.any(hi == lo):
+            raise ValueError("A pair (i, i) cannot be ordered.")
+        s = (np.ones(hi.size) if sample_weight is None
+             else check_array(sample_weight, ensure_2d=False, dtype=np.float64).ravel())
+        if s.shape[0] != hi.size:
+            raise ValueError(f"sample_weight has {s.shape[0]} values for {hi.size} pairs.")
+        if np.any(s < 0) or not np.any(s > 0):
+            raise ValueError("sample_weight must be non-negative, with a positive entry.")
+        Phi, proj = self._features(X)
+        C = float(self.C)
+
+        def oracle(w):
+            f = Phi @ w
+            d = f[hi] - f[lo]
+            sv = np.where(d < 1.0, s, 0.0)
+            c = np.bincount(hi, sv, minlength=n) - np.bincount(lo, sv, minlength=n)
+            return C * float(sv.sum() - sv @ d), -C * (Phi.T @ c)
+
+        self.n_pairs_ = float(s.sum())
+        return self._solve(oracle, Phi, proj)
+
+    def _solve(self, oracle, Phi: np.ndarray, proj: np.ndarray | None) -> RankSVM:
+        # the passes are matrix-vector products over thin features: one BLAS thread is as
+        # fast and avoids threads spinning against each other on a loaded machine
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
+                                          max_iter=int(self.max_iter))
+        w = res["w"]
+        if proj is None:
+            self.coef_ = w
+        else:
+            self.dual_coef_ = proj @ w
+        self.objective_ = float(res["objective"])
+        self.duality_gap_ = float(res["objective"] - res["lower_bound"])
+        self.n_iter_ = int(res["n_iter"])
+        if not res["converged"]:
+            warnings.warn(f"RankSVM stopped after max_iter={self.max_iter} iterations with a "
+                          f"relative duality gap of {self.duality_gap_ / self.objective_:.2g}"
+                          f" > tol={self.tol}; raise max_iter or tol.", ConvergenceWarning,
+                          stacklevel=3)
+        return self
+
+    # prediction ---------------------------------------------------------------------------
+
+    def decision_function(self, X) -> np.ndarray:
+        """Pseudo-value of each row of X (higher is better); only the order is meaningful."""
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        if self.kernel == "linear":
+            return X @ self.coef_
+        return self._kernel_map(X, self.landmarks_, self.dual_coef_)
+
+    def predict(self, X) -> np.ndarray:
+        """Same as :meth:`decision_function` (ranking scores)."""
+        return self.decision_function(X)
+
+    def score(self, X, y, groups=None) -> float:
+        """Fraction of the pairs ``y_i > y_j`` (same group) ordered strictly correctly."""
+        return pair_accuracy(y, self.decision_function(X), groups)
