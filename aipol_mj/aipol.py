@@ -1,0 +1,339 @@
+"""The AIPoL agent: Anti Imitation-based Policy Learning (Sebag et al., ECML-PKDD 2016).
+
+From counter-demonstrations (CDs: the task started in its good state and left to a trivial
+controller, so that it drifts away) a RankSVM learns a pseudo-value U ranking earlier CD
+states above later ones (Eq. 3-4). With the known transition model the policy is greedy on
+U through the model (pi_U, Eq. 5-6, with look-ahead); without it, random-controller traces
+and U give ranking constraints on state-action pairs, a second RankSVM learns a pseudo
+Q-value, and the policy is greedy on Q (pi_Q, Alg. 2)::
+
+    from aipol_mj import suite
+    from aipol_mj.aipol import AIPoL
+
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    agent = AIPoL.for_domain("mountain_car").fit(env, seed=0)
+    time_step = env.reset()
+    while not time_step.last():
+        time_step = env.step(agent.policy(time_step))
+
+``agent.policy`` is a dm_control policy (``dm_control.viewer.launch(env, agent.policy)``),
+``agent.act(observation)`` returns an action index for gymnasium loops, and
+``agent.save(path)`` / ``AIPoL.load(path)`` keep a fitted agent in an ``.npz`` file.
+
+The model-based agent plans from the physics of the env it is bound to (the env it was
+fitted on, or ``agent.bind(env)``), so it must act in that env; the model-free agent needs
+only observations.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from dm_control.rl import control
+from threadpoolctl import threadpool_limits
+
+from aipol_mj import persistence
+from aipol_mj.config import AIPoLConfig
+from aipol_mj.counterdemo import (
+    CounterDemonstration,
+    StateFeatures,
+    counter_demonstrations,
+    flat_observation,
+    random_trajectories,
+    seed_task,
+    task_actions,
+)
+from aipol_mj.model import TransitionModel
+from aipol_mj.policies import KernelScorer, QGreedyPolicy, ValueGreedyPolicy
+from aipol_mj.pseudo_q import action_features, q_constraints, q_rows, triplets
+from aipol_mj.ranking import RankSVM
+
+
+class AIPoL:
+    """An AIPoL agent, model-based (pi_U) or model-free (pi_Q, ``config.model_free``).
+
+    Args:
+      config: Hyper-parameters; `AIPoLConfig.for_domain` gives a suite domain's.
+
+    Attributes after `fit`:
+      u_: The RankSVM of the pseudo-value U, on `features_`.
+      q_: The RankSVM of the pseudo Q-value (model-free only), on (state, action) rows.
+      features_: The observation-to-feature map (`StateFeatures`).
+      counter_demonstrations_: The CDs U was fitted on.
+      q_constraints_available_: Constraints that passed Eq. 12-13 (model-free only).
+      fit_seconds_: Wall time of each stage of `fit`.
+    """
+
+    def __init__(self, config: AIPoLConfig | None = None) -> None:
+        self.config = config if config is not None else AIPoLConfig()
+        self._env: control.Environment | None = None
+        self._model: TransitionModel | None = None
+        self._planner: ValueGreedyPolicy | None = None
+
+    @classmethod
+    def for_domain(cls, domain: str, model_free: bool = False, **overrides: Any) -> AIPoL:
+        """An agent with ``AIPoLConfig.for_domain(domain, model_free=..., **overrides)``."""
+        return cls(AIPoLConfig.for_domain(domain, model_free=model_free, **overrides))
+
+    # Learning ------------------------------------------------------------------------------
+
+    def fit(self, env: control.Environment, seed: int = 0) -> AIPoL:
+        """Learns U (and Q if model-free) on ``env``; ``seed`` decides everything random.
+
+        Generates the CDs, fits U on them (Alg. 1), and either binds the greedy policy to
+        ``env``'s transition model or, model-free, collects random-controller traces, builds
+        Q's constraints and fits Q (Alg. 2). Resets ``env`` several times; returns self.
+        """
+        # The kernel matrices here are at most a few hundred rows: one BLAS thread is as fast
+        # as several on an idle machine and many times faster on a busy one.
+        with threadpool_limits(limits=1):
+            return self._fit(env, seed)
+
+    def _fit(self, env: control.Environment, seed: int) -> AIPoL:
+        cfg = self.config
+        actions = task_actions(env)
+        cd_seed, u_seed, trace_seed, q_seed, noise_seed = np.random.SeedSequence(
+            seed
+        ).generate_state(5)
+        started = time.perf_counter()
+        cds = counter_demonstrations(
+            env, cfg.n_cds, cfg.cd_length, cfg.cd_start, cfg.cd_controller, seed=int(cd_seed)
+        )
+        observations = np.concatenate([cd.observations for cd in cds])
+        self.features_ = StateFeatures.for_task(env.task, observations)
+        self.counter_demonstrations_ = cds
+        cd_done = time.perf_counter()
+
+        # Eq. 3-4: within each CD, earlier states rank higher (y = -t, one group per CD).
+        ranks = np.concatenate([-np.arange(len(cd), dtype=float) for cd in cds])
+        groups = np.concatenate([np.full(len(cd), k) for k, cd in enumerate(cds)])
+        self.u_ = RankSVM(C=cfg.u_C, gamma=cfg.u_gamma, random_state=int(u_seed)).fit(
+            self.features_(observations), ranks, groups
+        )
+        u_done = time.perf_counter()
+        self.fit_seconds_ = {
+            "counter_demonstrations": cd_done - started,
+            "u": u_done - cd_done,
+        }
+
+        spec = env.action_spec()
+        self.actions_ = actions
+        self.action_features_ = action_features(actions, spec.minimum, spec.maximum)
+        self.noise_ = None
+        if cfg.model_free:
+            self._fit_q(env, int(trace_seed), int(q_seed))
+            self.fit_seconds_["q"] = time.perf_counter() - u_done
+        else:
+            noise_dim = int(getattr(env.task, "noise_dim", 0))
+            if noise_dim and cfg.noise_samples:
+                seed_task(env, int(noise_seed))
+                self.noise_ = np.asarray(
+                    env.task.sample_noise((cfg.noise_samples, cfg.lookahead)), dtype=float
+                )
+        self.fit_seconds_["total"] = time.perf_counter() - started
+        self.task_signature_ = persistence.task_signature(env)
+        self._build_policy()
+        self.bind(env)
+        return self
+
+    def _fit_q(self, env: control.Environment, trace_seed: int, q_seed: int) -> None:
+        cfg = self.config
+        episodes = random_trajectories(
+            env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, seed=trace_seed
+        )
+        traces = triplets(episodes, cfg.q_horizon, env.task)
+        u = KernelScorer(self.u_)
+        constraints = q_constraints(
+            traces, u, self.features_, cfg.eta, cfg.q_constraints, np.random.default_rng(q_seed)
+        )
+        if not len(constraints.pairs):
+            raise ValueError(
+                f"No Q constraint passed Eq. 12-13 among {len(traces.actions)} traces; raise "
+                f"eta (now {cfg.eta}) or q_transitions (now {cfg.q_transitions})."
+            )
+        self.q_constraints_available_ = constraints.available
+        rows = q_rows(
+            self.features_, constraints.observations, constraints.actions, self.action_features_
+        )
+        self.q_ = RankSVM(C=cfg.q_C, gamma=cfg.q_gamma, random_state=q_seed).fit_pairs(
+            rows, constraints.pairs
+        )
+
+    def _build_policy(self) -> None:
+        self._u_scorer = KernelScorer(self.u_)
+        if self.config.model_free:
+            self._q_policy = QGreedyPolicy(
+                KernelScorer(self.q_), self.features_, self.action_features_
+            )
+
+    # Acting --------------------------------------------------------------------------------
+
+    def bind(self, env: control.Environment) -> AIPoL:
+        """Acts in ``env`` from now on (a dm_control env, or a gymnasium ``SuiteEnv``).
+
+        The model-based policy plans through ``env``'s transition model. Raises a
+        ValueError if ``env`` is not the task the agent was fitted for.
+        """
+        self._check_fitted()
+        env = getattr(env, "dm_env", env)
+        persistence.check_compatible(self.task_signature_, persistence.task_signature(env))
+        self._env = env
+        if not self.config.model_free:
+            if self._model is not None:
+                self._model.close()
+            self._model = TransitionModel(env, nthread=1)
+            self._planner = ValueGreedyPolicy(
+                self._model, self._u_scorer, self.features_, self.config.lookahead, self.noise_
+            )
+        return self
+
+    @property
+    def env(self) -> control.Environment | None:
+        """The env the agent acts in (see `bind`)."""
+        return self._env
+
+    def pseudo_value(self, observations: np.ndarray) -> np.ndarray:
+        """U of flat observations (..., obs_dim), shape (...)."""
+        self._check_fitted()
+        observations = np.asarray(observations, dtype=float)
+        features = self.features_(observations.reshape(-1, observations.shape[-1]))
+        return self._u_scorer(features).reshape(observations.shape[:-1])
+
+    def q_value(self, observations: np.ndarray) -> np.ndarray:
+        """Q(s, a) of flat observations (..., obs_dim) for every action: (..., n_actions)."""
+        self._check_fitted()
+        if not self.config.model_free:
+            raise ValueError("A model-based agent has no Q; fit with config.model_free=True.")
+        observations = np.asarray(observations, dtype=float)
+        flat = observations.reshape(-1, observations.shape[-1])
+        n_actions = len(self.actions_)
+        rows = q_rows(
+            self.features_,
+            np.repeat(flat, n_actions, axis=0),
+            np.tile(np.arange(n_actions), len(flat)),
+            self.action_features_,
+        )
+        scores = self._q_policy.q(rows)
+        return scores.reshape(observations.shape[:-1] + (n_actions,))
+
+    def act_now(self) -> int:
+        """The action index for the bound env's current state."""
+        if self.config.model_free:
+            return self._q_policy(flat_observation(self._bound_env()))
+        self._bound_env()
+        return self._planner(self._model.get_state())
+
+    def act(
+        self,
+        observation: Mapping[str, np.ndarray] | np.ndarray,
+        state: np.ndarray | None = None,
+    ) -> int:
+        """The action index for ``observation`` (flat vector or dm_control dict).
+
+        Model-free: pi_Q(observation). Model-based: pi_U from ``state`` (a
+        ``TransitionModel.get_state()`` vector) if given, else from the bound env's current
+        physics, which must show ``observation`` (a ValueError says otherwise).
+        """
+        self._check_fitted()
+        observation = _flat(observation)
+        if self.config.model_free:
+            return self._q_policy(observation)
+        if state is not None:
+            self._bound_env()
+            return self._planner(np.asarray(state, dtype=float))
+        current = flat_observation(self._bound_env())
+        if current.shape != observation.shape or not np.allclose(current, observation):
+            raise ValueError(
+                "The model-based agent plans from the physics of its bound env, which does not "
+                "show this observation; call agent.bind(env) with the env that produced it, or "
+                "pass state=TransitionModel(env).get_state()."
+            )
+        return self._planner(self._model.get_state())
+
+    def policy(self, time_step) -> np.ndarray:
+        """A dm_control policy: ``time_step`` -> action (a row of ``task.actions``)."""
+        return self.actions_[self.act(time_step.observation)]
+
+    __call__ = policy
+
+    def _bound_env(self) -> control.Environment:
+        self._check_fitted()
+        if self._env is None:
+            raise ValueError("The agent is bound to no env; call agent.bind(env) first.")
+        return self._env
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "u_"):
+            raise RuntimeError("This AIPoL agent is not fitted yet; call fit(env, seed) first.")
+
+    # Persistence ---------------------------------------------------------------------------
+
+    def save(self, path: str | Path) -> Path:
+        """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path."""
+        self._check_fitted()
+        arrays = {
+            "actions": self.actions_,
+            "action_features": self.action_features_,
+            "feature_columns": self.features_.columns,
+            "feature_low": self.features_.low,
+            "feature_high": self.features_.high,
+            "cd_observations": np.concatenate(
+                [cd.observations for cd in self.counter_demonstrations_]
+            ),
+            "cd_lengths": np.array([len(cd) for cd in self.counter_demonstrations_]),
+        }
+        if self.noise_ is not None:
+            arrays["noise"] = self.noise_
+        rankers = {"u": self.u_}
+        if self.config.model_free:
+            rankers["q"] = self.q_
+        metadata = {
+            "config": self.config.to_dict(),
+            "task": self.task_signature_,
+            "fit_seconds": self.fit_seconds_,
+            "q_constraints_available": getattr(self, "q_constraints_available_", None),
+        }
+        return persistence.write(path, metadata, arrays, rankers)
+
+    @classmethod
+    def load(cls, path: str | Path, env: control.Environment | None = None) -> AIPoL:
+        """Reads an agent written by `save`, and binds it to ``env``.
+
+        Without ``env``, a suite task's env is built with ``aipol_mj.suite.load`` (default
+        task arguments). Raises a ValueError for a file that is not a readable AIPoL file
+        (truncated, altered) or that was made for another task than ``env``'s.
+        """
+        metadata, arrays, rankers = persistence.read(path)
+        agent = cls(AIPoLConfig.from_dict(metadata["config"]))
+        agent.task_signature_ = metadata["task"]
+        agent.fit_seconds_ = metadata["fit_seconds"]
+        if metadata["q_constraints_available"] is not None:
+            agent.q_constraints_available_ = int(metadata["q_constraints_available"])
+        agent.actions_ = arrays["actions"]
+        agent.action_features_ = arrays["action_features"]
+        agent.features_ = StateFeatures(
+            arrays["feature_columns"], arrays["feature_low"], arrays["feature_high"]
+        )
+        agent.noise_ = arrays.get("noise")
+        lengths = arrays["cd_lengths"]
+        agent.counter_demonstrations_ = [
+            CounterDemonstration(obs, np.empty((len(obs), 0)), np.empty(0, np.intp), False)
+            for obs in np.split(arrays["cd_observations"], np.cumsum(lengths)[:-1])
+        ]
+        agent.u_ = rankers["u"]
+        if agent.config.model_free:
+            agent.q_ = rankers["q"]
+        agent._build_policy()
+        if env is None:
+            env = persistence.load_env(agent.task_signature_, path)
+        return agent.bind(env)
+
+
+def _flat(observation: Mapping[str, np.ndarray] | np.ndarray) -> np.ndarray:
+    if isinstance(observation, Mapping):
+        return np.concatenate([np.ravel(v) for v in observation.values()]).astype(float)
+    return np.asarray(observation, dtype=float).ravel()

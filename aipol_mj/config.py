@@ -1,0 +1,206 @@
+"""AIPoL hyper-parameters: the paper's Table 1 and the defaults this package runs with.
+
+``TABLE_1`` holds the paper's values verbatim, as the reference. ``AIPoLConfig.for_domain``
+returns the defaults used everywhere else (the agent, the CLI, the evaluation scripts). They
+follow Table 1 except where a value was measured not to work on this package's features or
+physics; each such difference is listed in ``DEVIATIONS`` with the reason, and
+``AIPoLConfig.for_domain(domain, paper=True)`` gives the Table 1 values instead.
+
+Kernel widths: the Gaussian kernel ``exp(-gamma ||x - x'||^2)`` (gamma = 1/sigma^2 in the
+paper's notation) is evaluated on features scaled to [0, 1] per coordinate (see
+``aipol_mj.counterdemo.StateFeatures``), so gamma is relative to a unit-width state box: with
+gamma = 1e-3 the kernel is close to a low-degree polynomial over the whole state space, with
+gamma = 100 it resolves about a tenth of each coordinate's range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+CONTROLLERS = ("neutral", "random")
+
+#: The paper's Table 1 (plus the eta of Sec. 4.2 and 4.3), verbatim.
+TABLE_1: dict[str, dict[str, Any]] = {
+    "mountain_car": dict(
+        n_cds=1, cd_length=1000, cd_start="target", cd_controller="neutral",
+        u_C=1e3, u_gamma=1e-3, q_constraints=500, q_C=1e3, q_gamma=1e-3, eta=0.10,
+    ),
+    "bicycle": dict(
+        n_cds=20, cd_length=5, cd_start="random", cd_controller="random",
+        u_C=1e3, u_gamma=1e-3, q_constraints=5000, q_C=1e3, q_gamma=1e-3, eta=0.01,
+    ),
+    "pendulum": dict(
+        n_cds=1, cd_length=1000, cd_start="target", cd_controller="neutral",
+        u_C=1e-5, u_gamma=0.5,
+    ),
+}
+
+#: Defaults that differ from Table 1 on this package's features and physics, and why.
+DEVIATIONS: dict[str, dict[str, str]] = {
+    "mountain_car": {
+        "q_gamma": (
+            "0.1 instead of 1e-3: with C2 = 1e3 on features in [0, 1], 1e-3 leaves Q almost "
+            "constant in the action (pi_Q agrees with pi_U on about half of the state plane "
+            "and the car does not reach the goal); 0.01-0.1 agree on over 90 %."
+        ),
+    },
+    "bicycle": {},
+    "pendulum": {
+        "u_C": (
+            "2e-3 instead of 1e-5: with 1e-5, U is flat near the top (a kernel-weighted mean "
+            "of the CD ranks) and the swing-up stalls at the horizontal."
+        ),
+        "u_gamma": (
+            "6 instead of 0.5, with u_C 2e-3: a wider kernel or a larger C lets U grow with "
+            "the energy beyond that of the upright state (beyond the CD's speeds), and the "
+            "greedy pendulum spins over the top instead of stopping there."
+        ),
+        "lookahead": (
+            "2 instead of Eq. 5's one step: one step succeeds only in a narrow band of "
+            "(C, gamma) around (3e-3, 5); two steps hold the pole up for gamma 5-7 and C "
+            "1e-3-3e-3."
+        ),
+    },
+}
+
+#: Settings outside Table 1 (the paper gives them in the text, or not at all).
+_DOMAIN_SETTINGS: dict[str, dict[str, Any]] = {
+    "mountain_car": dict(lookahead=1, q_start="uniform", q_horizon=1),
+    # Sec. 4.3: the effect of an action on the angles shows two steps later.
+    "bicycle": dict(lookahead=2, q_start="random", q_horizon=2),
+    "pendulum": dict(lookahead=1, q_start="uniform", q_horizon=1),
+}
+
+_OVERRIDES: dict[str, dict[str, Any]] = {
+    "mountain_car": dict(q_gamma=0.1),
+    "bicycle": {},
+    "pendulum": dict(u_C=2e-3, u_gamma=6.0, lookahead=2),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class AIPoLConfig:
+    """Hyper-parameters of one AIPoL agent (paper Table 1 and Sec. 3-4).
+
+    The defaults here are generic; ``AIPoLConfig.for_domain(domain)`` gives a suite domain's.
+    """
+
+    # Counter-demonstrations (Table 1, "CD").
+    n_cds: int = 1
+    """Number of counter-demonstrations."""
+    cd_length: int = 1000
+    """States per CD (the start included); a CD ends earlier if its episode terminates."""
+    cd_start: str = "target"
+    """Start of each CD: a name of ``task.STARTS`` ('target' or 'random' in the paper)."""
+    cd_controller: str = "neutral"
+    """'neutral' (the all-zero action) or 'random' (uniform over ``task.actions``)."""
+
+    model_free: bool = False
+    """Learn the pseudo Q-value and act by pi_Q (Alg. 2) instead of pi_U through the model."""
+
+    # Pseudo-value U (Table 1, C1 and 1/sigma1^2).
+    u_C: float = 1e3
+    """RankSVM regularisation C1 of U."""
+    u_gamma: float = 1e-3
+    """Gaussian kernel 1/sigma1^2 of U, on features scaled to [0, 1]."""
+
+    # Greedy policy pi_U through the known model.
+    lookahead: int = 1
+    """Control steps looked ahead per decision (2 for the bicycle, Sec. 4.3)."""
+    noise_samples: int = 0
+    """k noise draws averaged per branch (Eq. 6); 0 plans on the noise-free model (Eq. 5)."""
+
+    # Pseudo Q-value (Table 1, nb const, C2, 1/sigma2^2; Sec. 3.3).
+    q_constraints: int = 500
+    """Ranking constraints sampled to learn Q."""
+    q_C: float = 1e3
+    """RankSVM regularisation C2 of Q."""
+    q_gamma: float = 1e-3
+    """Gaussian kernel 1/sigma2^2 of Q, on scaled (state, action) features."""
+    eta: float = 0.10
+    """Proximity threshold of Eq. 12, a fraction of the feature space's diameter."""
+    q_horizon: int = 1
+    """1: Eq. 13 compares U(s') - U(s); 2: the two-step form U(s'') - U(s) of Sec. 4.3."""
+    q_transitions: int = 3000
+    """Random-controller transitions collected for the triplets (s, a, s')."""
+    q_episode_length: int = 100
+    """Length of each random-controller episode collecting those transitions."""
+    q_start: str = "uniform"
+    """Start of the random-controller episodes: a name of ``task.STARTS``."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_cds", "lookahead", "q_constraints", "q_horizon", "q_transitions"):
+            _check_int(name, getattr(self, name), low=1)
+        _check_int("cd_length", self.cd_length, low=2, why="a CD ranks at least two states")
+        _check_int("noise_samples", self.noise_samples, low=0)
+        _check_int("q_episode_length", self.q_episode_length, low=self.q_horizon + 1,
+                   why="an episode must hold one triplet")
+        if self.lookahead > 4:
+            raise ValueError(
+                f"lookahead must lie in [1, 4] (|A|^lookahead branches per decision), "
+                f"got {self.lookahead}."
+            )
+        if self.q_horizon not in (1, 2):
+            raise ValueError(f"q_horizon must be 1 or 2, got {self.q_horizon}.")
+        for name in ("u_C", "u_gamma", "q_C", "q_gamma"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}.")
+        if not (isinstance(self.eta, (int, float)) and 0 < self.eta <= 1):
+            raise ValueError(
+                f"eta must lie in (0, 1] (a fraction of the state-space diameter), "
+                f"got {self.eta!r}."
+            )
+        if self.cd_controller not in CONTROLLERS:
+            raise ValueError(
+                f"cd_controller must be one of {', '.join(map(repr, CONTROLLERS))}, "
+                f"got {self.cd_controller!r}."
+            )
+        if not isinstance(self.model_free, bool):
+            raise ValueError(f"model_free must be True or False, got {self.model_free!r}.")
+        for name in ("cd_start", "q_start"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name} must be a start name (str), got {getattr(self, name)!r}.")
+
+    @classmethod
+    def for_domain(cls, domain: str, paper: bool = False, **overrides: Any) -> AIPoLConfig:
+        """The defaults of a suite domain, with ``overrides`` applied.
+
+        Args:
+          domain: 'mountain_car', 'bicycle' or 'pendulum'.
+          paper: Use Table 1's values verbatim, even where ``DEVIATIONS`` lists a better one.
+          **overrides: Any field of ``AIPoLConfig``.
+        """
+        if domain not in TABLE_1:
+            raise ValueError(
+                f"No defaults for domain {domain!r}; known: {', '.join(map(repr, TABLE_1))}. "
+                "Build AIPoLConfig(...) directly for other tasks."
+            )
+        values = {**TABLE_1[domain], **_DOMAIN_SETTINGS[domain]}
+        if not paper:
+            values.update(_OVERRIDES[domain])
+        unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"Unknown AIPoLConfig fields {unknown}.")
+        values.update(overrides)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> AIPoLConfig:
+        """Inverse of `to_dict`; unknown keys raise a ValueError."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"Unknown AIPoLConfig fields {unknown}; valid: {sorted(names)}.")
+        return cls(**values)
+
+
+def _check_int(name: str, value: Any, low: int, why: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        reason = f" ({why})" if why else ""
+        raise ValueError(f"{name} must be an integer >= {low}{reason}, got {value!r}.")

@@ -1,0 +1,216 @@
+"""Evaluation of AIPoL agents: episodes, their metrics, and runs of independent trainings.
+
+As in the paper, a *run* is one training with its own seed (its own CDs, its own RankSVM
+draws) followed by an evaluation episode from the task's standard start; N runs mean N
+trainings (`run_trials`). `evaluate` plays episodes of one fitted agent.
+
+Metrics of an episode (a JSON-ready dict):
+
+- ``steps``: control steps played; ``seconds``: the simulated time they span.
+- ``goal_reached``, ``steps_to_goal`` (None unless reached): the task's goal (mountain car).
+- ``failed``, ``steps_balanced``: the task's failure (the bicycle falls) and the steps before it.
+- ``time_to_up`` (s, None if never), ``stayed_up``: tasks with an up-state (pendulum): the
+  time of the first state of the first run of up steps that makes ``task.success``, and
+  whether every later state is up too.
+- ``success``, by the task's criterion (``criterion``): ``'goal'`` the goal is reached;
+  ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up.
+- ``decision_us``: median wall time of one decision of the agent, in microseconds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from dm_control.rl import control
+
+from aipol_mj.config import AIPoLConfig
+from aipol_mj.counterdemo import flat_observation, seed_task
+
+CRITERIA = ("goal", "balance", "swing_up")
+
+
+def success_criterion(task) -> str:
+    """The criterion of a task: 'swing_up' with an up-state, 'goal' with a goal, else 'balance'."""
+    from aipol_mj.suite.common import DiscreteActionTask
+
+    if hasattr(task, "up") and hasattr(task, "success"):
+        return "swing_up"
+    goal = getattr(type(task), "goal_reached", None)
+    if goal is not None and goal is not DiscreteActionTask.goal_reached:
+        return "goal"
+    return "balance"
+
+
+def run_episode(
+    agent,
+    env: control.Environment,
+    seed: int,
+    criterion: str | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """Plays one episode of ``agent`` in ``env`` from a reset seeded by ``seed``."""
+    criterion = success_criterion(env.task) if criterion is None else criterion
+    if criterion not in CRITERIA:
+        valid = ", ".join(map(repr, CRITERIA))
+        raise ValueError(f"Unknown criterion {criterion!r}; valid: {valid}.")
+    if agent.env is not env:
+        agent.bind(env)
+    task, actions = env.task, agent.actions_
+    seed_task(env, seed)
+    time_step = env.reset()
+    observations, decisions, successes, streaks = [flat_observation(env)], [], [], []
+    limit = np.inf if max_steps is None else max_steps
+    clock = time.perf_counter
+    while not time_step.last() and len(decisions) < limit:
+        started = clock()
+        index = agent.act_now()
+        decisions.append(clock() - started)
+        time_step = env.step(actions[index])
+        observations.append(flat_observation(env))
+        if criterion == "swing_up":
+            successes.append(bool(task.success))
+            streaks.append(int(task.steps_up))
+    return _metrics(
+        task, np.array(observations), decisions, successes, streaks, criterion,
+        env.control_timestep(),
+    )
+
+
+def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
+    steps = len(observations) - 1
+    after = observations[1:]
+    failures = np.flatnonzero(task.failed(after)) if hasattr(task, "failed") else np.empty(0)
+    goals = np.flatnonzero(task.goal_reached(after)) if hasattr(task, "goal_reached") else []
+    goal_reached = len(goals) > 0
+    record: dict[str, Any] = {
+        "steps": steps,
+        "seconds": steps * dt,
+        "goal_reached": bool(goal_reached),
+        "steps_to_goal": int(goals[0] + 1) if goal_reached else None,
+        "failed": bool(len(failures)),
+        "steps_balanced": int(failures[0]) if len(failures) else steps,
+        "time_to_up": None,
+        "stayed_up": None,
+        "decision_us": float(np.median(decisions) * 1e6) if decisions else None,
+    }
+    if criterion == "swing_up":
+        first = next((k for k, done in enumerate(successes) if done), None)
+        if first is not None:
+            # Observation index of the first state of the successful up run (0: the start).
+            start = first + 2 - streaks[first]
+            record["time_to_up"] = start * dt
+            record["stayed_up"] = bool(np.all(task.up(observations[start:])))
+        record["success"] = bool(record["stayed_up"])
+    elif criterion == "goal":
+        record["success"] = bool(goal_reached)
+    else:
+        record["success"] = not record["failed"]
+    return record
+
+
+def summarize(records: Iterable[dict[str, Any]]) -> dict[str, Any]:
+    """Counts and statistics over episode records (means over those where a value exists)."""
+    records = list(records)
+    summary: dict[str, Any] = {
+        "runs": len(records),
+        "successes": int(sum(r["success"] for r in records)),
+    }
+    summary["success_rate"] = summary["successes"] / len(records) if records else None
+    keys = [k for k in (records[0] if records else {}) if k not in ("success", "seed")]
+    for key in keys:
+        values = [r[key] for r in records if isinstance(r.get(key), (int, float))]
+        values = [float(v) for v in values if not isinstance(v, bool)]
+        if values:
+            summary[key] = {
+                "mean": float(np.mean(values)),
+                "median": float(np.median(values)),
+                "min": float(np.min(values)),
+                "max": float(np.max(values)),
+                "count": len(values),
+            }
+    return summary
+
+
+def evaluate(
+    agent,
+    env: control.Environment,
+    episodes: int = 1,
+    seed: int = 0,
+    criterion: str | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """Plays ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) of a fitted agent.
+
+    Returns ``{"episodes": [metrics, ...], "summary": summarize(...)}``.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}.")
+    records = []
+    for k in range(episodes):
+        record = run_episode(agent, env, seed + k, criterion, max_steps)
+        record["seed"] = seed + k
+        records.append(record)
+    return {"episodes": records, "summary": summarize(records)}
+
+
+def train_and_evaluate(
+    domain: str,
+    task: str,
+    config: AIPoLConfig,
+    seed: int,
+    task_kwargs: dict | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """One run: a fresh env and agent trained with ``seed``, then one evaluation episode."""
+    from aipol_mj import suite
+    from aipol_mj.aipol import AIPoL
+
+    env = suite.load(domain, task, task_kwargs={**(task_kwargs or {}), "random": seed})
+    agent = AIPoL(config).fit(env, seed=seed)
+    record = run_episode(agent, env, seed, max_steps=max_steps)
+    record["seed"] = seed
+    record["train_seconds"] = agent.fit_seconds_["total"]
+    if config.model_free:
+        record["q_constraints_available"] = agent.q_constraints_available_
+    return record
+
+
+def run_trials(
+    domain: str,
+    task: str,
+    config: AIPoLConfig,
+    runs: int,
+    seed: int = 0,
+    task_kwargs: dict | None = None,
+    max_steps: int | None = None,
+    n_jobs: int = 1,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """``runs`` independent runs (seeds ``seed`` ... ``seed + runs - 1``) of `train_and_evaluate`.
+
+    ``n_jobs`` > 1 spreads the runs over processes (joblib); the records do not depend on it.
+    Returns ``{"runs": [record, ...], "summary": summarize(...)}``.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ValueError(f"runs must be an integer >= 1, got {runs!r}.")
+    seeds = range(seed, seed + runs)
+    if n_jobs == 1:
+        results: Iterable = (
+            train_and_evaluate(domain, task, config, s, task_kwargs, max_steps) for s in seeds
+        )
+    else:
+        from joblib import Parallel, delayed
+
+        results = Parallel(n_jobs=n_jobs, return_as="generator")(
+            delayed(train_and_evaluate)(domain, task, config, s, task_kwargs, max_steps)
+            for s in seeds
+        )
+    if progress:
+        from tqdm import tqdm
+
+        results = tqdm(results, total=runs, desc=f"{domain} runs", unit="run")
+    records = list(results)
+    return {"runs": records, "summary": summarize(records)}

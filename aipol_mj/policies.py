@@ -1,0 +1,164 @@
+"""Greedy policies of AIPoL: pi_U through the known transition model, pi_Q without it.
+
+Both score every candidate in one vectorised call to the ranking function (one
+``decision_function`` call per decision) and break ties towards the lowest action index, so
+a policy is a deterministic function of the state.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+
+from aipol_mj.counterdemo import StateFeatures
+from aipol_mj.model import TransitionModel
+
+#: Scores feature rows (B, dim) -> (B,): a fitted ranker's ``decision_function``.
+Scorer = Callable[[np.ndarray], np.ndarray]
+
+
+class KernelScorer:
+    """The decision function of a fitted Gaussian-kernel RankSVM, for one small batch at a time.
+
+    Equal to ``RankSVM.decision_function`` (f(x) = sum_k alpha_k exp(-gamma ||x - z_k||^2)),
+    without its input validation, which costs far more than the kernel itself on the few
+    rows of one decision. Built from the ranker's fitted ``landmarks_``, ``dual_coef_`` and
+    ``gamma_`` (or ``coef_`` for the linear kernel).
+    """
+
+    def __init__(self, ranker) -> None:
+        self.linear = getattr(ranker, "kernel", "rbf") == "linear"
+        if self.linear:
+            self.coef = np.asarray(ranker.coef_, dtype=float)
+            return
+        self.landmarks = np.ascontiguousarray(ranker.landmarks_, dtype=float)
+        self.dual_coef = np.asarray(ranker.dual_coef_, dtype=float)
+        self.gamma = float(ranker.gamma_)
+        self._landmark_norms = np.einsum("ij,ij->i", self.landmarks, self.landmarks)
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        rows = np.asarray(rows, dtype=float)
+        if self.linear:
+            return rows @ self.coef
+        squared = (
+            np.einsum("ij,ij->i", rows, rows)[:, None]
+            - 2.0 * (rows @ self.landmarks.T)
+            + self._landmark_norms
+        )
+        np.maximum(squared, 0.0, out=squared)
+        return np.exp(-self.gamma * squared) @ self.dual_coef
+
+
+def action_sequences(n_actions: int, lookahead: int) -> np.ndarray:
+    """All (n_actions ** lookahead, lookahead) sequences, the first action varying slowest."""
+    return np.array(list(itertools.product(range(n_actions), repeat=lookahead)), dtype=np.intp)
+
+
+class ValueGreedyPolicy:
+    """pi_U: the action whose predicted successors have the largest pseudo-value U.
+
+    With ``lookahead`` l = 1 this is Eq. 5 (noise-free model) or Eq. 6 (``noise`` holds k
+    draws of the task noise, and U(s') is averaged over them). With l > 1 it is the
+    look-ahead policy of Sec. 4.3: argmax_a max_{a_2..a_l} E U(s^(l)), the max taken over the
+    continuations of each first action. Every branch (|A|^l sequences x k draws) goes to
+    ``model.predict`` in one batched call.
+
+    Terminal branches are ranked before U: a branch that fails (the task's ``failed``, e.g.
+    the bicycle falls) anywhere inside the look-ahead scores below every branch that does not,
+    and one that reaches the goal above every branch that does not; with noise, by the number
+    of draws that fail (fewer is better), then that reach the goal, then by the mean of U.
+
+    The noise draws are fixed when the policy is built (common random numbers): every
+    decision compares the actions under the same k disturbances, and the policy stays a
+    function of the state alone.
+
+    Args:
+      model: The transition model of the env the policy acts in.
+      value: U on feature rows, e.g. a fitted RankSVM's ``decision_function``.
+      features: The observation-to-feature map U was fitted on.
+      lookahead: l >= 1.
+      noise: None, or (k, l, noise_dim) task noise draws (``task.sample_noise((k, l))``).
+    """
+
+    def __init__(
+        self,
+        model: TransitionModel,
+        value: Scorer,
+        features: StateFeatures,
+        lookahead: int = 1,
+        noise: np.ndarray | None = None,
+    ) -> None:
+        self.model = model
+        self.value = value
+        self.features = features
+        self.lookahead = int(lookahead)
+        self.n_actions = model.n_actions
+        sequences = action_sequences(self.n_actions, self.lookahead)
+        self.n_sequences = len(sequences)
+        if noise is None:
+            self.n_draws = 1
+            self._noise = None
+        else:
+            noise = np.asarray(noise, dtype=float)
+            if noise.ndim != 3 or noise.shape[1] != self.lookahead:
+                raise ValueError(
+                    f"noise must have shape (k, lookahead={self.lookahead}, noise_dim), "
+                    f"got {noise.shape}."
+                )
+            self.n_draws = len(noise)
+            # Branch b = sequence b // k under draw b % k.
+            self._noise = np.ascontiguousarray(np.tile(noise, (self.n_sequences, 1, 1)))
+        self._sequences = np.ascontiguousarray(np.repeat(sequences, self.n_draws, axis=0))
+        # Weight of one failing draw: more than all goal draws and any spread of U together.
+        self._fail_weight = float(self.n_draws + 1)
+
+    @property
+    def n_branches(self) -> int:
+        return len(self._sequences)
+
+    def action_scores(self, state: np.ndarray) -> np.ndarray:
+        """(n_actions,) scores of each first action from ``state``; the policy takes the max."""
+        prediction = self.model.predict(state, self._sequences, self._noise)
+        u = self.value(self.features(prediction.observations[:, -1]))
+        shape = (self.n_sequences, self.n_draws)
+        mean_u = u.reshape(shape).mean(axis=1)
+        goals = prediction.goal_reached[:, -1].reshape(shape).sum(axis=1)
+        failures = prediction.failed[:, -1].reshape(shape).sum(axis=1)
+        # Lexicographic (fewest failures, most goals, largest E U) as one number: the U term
+        # spans less than 1 after dividing by its range, the counts are integers.
+        spread = float(mean_u.max() - mean_u.min()) + 1.0
+        score = (goals - self._fail_weight * failures) + (mean_u - mean_u.min()) / spread
+        return score.reshape(self.n_actions, -1).max(axis=1)
+
+    def __call__(self, state: np.ndarray) -> int:
+        """The action index pi_U(state) for a ``TransitionModel.get_state()`` vector."""
+        return int(np.argmax(self.action_scores(state)))
+
+
+class QGreedyPolicy:
+    """pi_Q (Eq. 11): argmax_a Q(s, a), one ``decision_function`` call on all actions.
+
+    Args:
+      q: Q on (state, action) feature rows, e.g. a fitted RankSVM's ``decision_function``.
+      features: The observation-to-feature map of the state part.
+      action_features: (n_actions, action_dim) the action part of each action's row.
+    """
+
+    def __init__(self, q: Scorer, features: StateFeatures, action_features: np.ndarray) -> None:
+        self.q = q
+        self.features = features
+        self.action_features = np.asarray(action_features, dtype=float)
+        self.n_actions = len(self.action_features)
+        self._rows = np.empty((self.n_actions, features.dim + self.action_features.shape[1]))
+        self._rows[:, features.dim :] = self.action_features
+
+    def action_scores(self, observation: np.ndarray) -> np.ndarray:
+        rows = self._rows.copy()
+        rows[:, : self.features.dim] = self.features(np.asarray(observation, dtype=float))
+        return np.asarray(self.q(rows), dtype=float)
+
+    def __call__(self, observation: np.ndarray) -> int:
+        """The action index pi_Q(observation) for a flat observation."""
+        return int(np.argmax(self.action_scores(observation)))

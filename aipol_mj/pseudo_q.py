@@ -1,0 +1,158 @@
+"""The ranking constraints of the pseudo Q-value (paper Sec. 3.3, Alg. 2).
+
+From random-controller traces (s, a, s'), the state-action pair (s_i, a_i) should rank above
+(s_j, a_j) when U(s'_i) > U(s'_j) (Def. 5), a constraint kept only between nearby states
+(Eq. 12) whose own action brought the larger improvement of U (Eq. 13).
+
+Eq. 13 as printed reads U(s_1) - U(s'_1) > U(s_2) - U(s'_2), a larger *decrease*; the sentence
+that introduces it asks for "a higher value improvement", and the bicycle's form in Sec. 4.3
+is U(s''_1) - U(s_1) > U(s''_2) - U(s_2). This module implements that stated meaning:
+U(s'_1) - U(s_1) > U(s'_2) - U(s_2).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from aipol_mj.counterdemo import CounterDemonstration, StateFeatures
+from aipol_mj.policies import Scorer
+
+
+class Triplets(NamedTuple):
+    """Traces (s, a, s^(h)): ``h`` = 1 gives (s, a, s'), ``h`` = 2 gives (s, a, s'')."""
+
+    observations: np.ndarray  # (m, obs_dim) s
+    actions: np.ndarray  # (m,) the action index taken in s
+    next_observations: np.ndarray  # (m, obs_dim) the state h steps later (or the last one)
+    next_goal: np.ndarray  # (m,) whether the episode reached its goal by then
+    next_failed: np.ndarray  # (m,) whether it failed by then
+
+
+def triplets(episodes: list[CounterDemonstration], horizon: int = 1, task=None) -> Triplets:
+    """Every (s_t, a_t, s_{t+horizon}) of the episodes.
+
+    In an episode that terminated, the states less than ``horizon`` steps before its end
+    pair with the terminal state. ``task`` (its ``goal_reached`` and ``failed``) marks
+    the terminal ones.
+    """
+    observations, actions, later, goal, failed = [], [], [], [], []
+    for episode in episodes:
+        last = len(episode) - 1
+        count = last if episode.terminated else last - horizon + 1
+        if count <= 0:
+            continue
+        ahead = np.minimum(np.arange(count) + horizon, last)
+        observations.append(episode.observations[:count])
+        actions.append(episode.actions[:count])
+        next_obs = episode.observations[ahead]
+        later.append(next_obs)
+        if task is not None and episode.terminated:
+            goal.append(np.asarray(task.goal_reached(next_obs), dtype=bool))
+            failed.append(np.asarray(task.failed(next_obs), dtype=bool))
+        else:
+            goal.append(np.zeros(count, dtype=bool))
+            failed.append(np.zeros(count, dtype=bool))
+    if not observations:
+        raise ValueError(f"No episode is longer than the horizon {horizon}; no triplet.")
+    parts = (observations, actions, later, goal, failed)
+    return Triplets(*(np.concatenate(part) for part in parts))
+
+
+class QConstraints(NamedTuple):
+    """The learning-to-rank problem of Q (Pb. 9).
+
+    ``pairs[c] = (i, j)`` means Q(s_i, a_i) > Q(s_j, a_j), indices into ``observations`` and
+    ``actions``; ``available`` counts the constraints that passed Eq. 12 and 13 before the
+    sampling down to the requested number.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    pairs: np.ndarray
+    available: int
+
+
+def q_constraints(
+    traces: Triplets,
+    value: Scorer,
+    features: StateFeatures,
+    eta: float,
+    n_constraints: int,
+    rng: np.random.Generator,
+) -> QConstraints:
+    """Samples ``n_constraints`` ranking constraints of Q from ``traces`` (Def. 5).
+
+    A pair (i, j) is a candidate when ||s_i - s_j|| < eta * diameter in feature space
+    (Eq. 12), and becomes the constraint (s_i, a_i) > (s_j, a_j) when U(s'_i) > U(s'_j) and
+    U(s'_i) - U(s_i) > U(s'_j) - U(s_j) (Eq. 13, in its stated meaning; see the module doc).
+    As in pi_U, a successor that reached the goal counts above every other and one that
+    failed below every other: U(s') is replaced there by a value beyond all of U's.
+    Fewer constraints than requested are returned when fewer pass.
+    """
+    state_features = features(traces.observations)
+    u_now = value(state_features)
+    u_next = value(features(traces.next_observations))
+    finite = np.concatenate([u_now, u_next])
+    beyond = float(finite.max() - finite.min()) + 1.0
+    u_next = np.where(traces.next_goal, finite.max() + beyond, u_next)
+    u_next = np.where(traces.next_failed, finite.min() - beyond, u_next)
+    improvement = u_next - u_now
+    # Eq. 12
+    tree = cKDTree(state_features)
+    pairs = tree.query_pairs(eta * features.diameter, output_type="ndarray")
+    if len(pairs):
+        first, second = pairs[:, 0], pairs[:, 1]
+        swap = u_next[second] > u_next[first]
+        higher = np.where(swap, second, first)
+        lower = np.where(swap, first, second)
+        keep = (u_next[higher] > u_next[lower]) & (improvement[higher] > improvement[lower])
+        pairs = np.stack([higher[keep], lower[keep]], axis=1)  # Eq. 13
+    available = len(pairs)
+    if available > n_constraints:
+        pairs = pairs[_spread_sample(pairs, len(u_now), n_constraints, rng)]
+    # Keep only the traces the constraints use, renumbered.
+    used, inverse = np.unique(pairs, return_inverse=True)
+    return QConstraints(
+        traces.observations[used],
+        traces.actions[used],
+        inverse.reshape(pairs.shape).astype(np.intp),
+        available,
+    )
+
+
+def _spread_sample(
+    pairs: np.ndarray, n_traces: int, count: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Indices of ``count`` pairs drawn without replacement, each about as likely as drawing
+    a trace uniformly and then one of its pairs.
+
+    Drawing pairs uniformly would weigh each region by the square of its trace density, and
+    random-controller traces crowd where the dynamics pull them (the mountain car's valley),
+    leaving the rest of the state space with almost no constraint.
+    """
+    degree = np.bincount(pairs.ravel(), minlength=n_traces).astype(float)
+    weight = 1.0 / degree[pairs[:, 0]] + 1.0 / degree[pairs[:, 1]]
+    # Weighted sampling without replacement (Efraimidis & Spirakis, 2006): the largest keys.
+    keys = np.log(rng.random(len(pairs))) / weight
+    return np.sort(np.argpartition(-keys, count - 1)[:count])
+
+
+def action_features(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Each action scaled to [0, 1] by the action spec's bounds, the action part of Q's rows.
+
+    Scaled action vectors keep the order of the actions (backward < neutral < forward), so
+    that a Gaussian kernel sees neighbouring actions as similar.
+    """
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    width = np.where(high > low, high - low, 1.0)
+    return (np.asarray(actions, dtype=float) - low) / width
+
+
+def q_rows(
+    features: StateFeatures, observations: np.ndarray, actions: np.ndarray, action_rows: np.ndarray
+) -> np.ndarray:
+    """(m, dim + action_dim) the (state, action) feature rows of Q."""
+    return np.hstack([features(observations), action_rows[actions]])

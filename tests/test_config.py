@@ -1,0 +1,64 @@
+"""AIPoL hyper-parameters: Table 1 in one place, the defaults, and their validation."""
+
+import dataclasses
+
+import pytest
+
+from aipol_mj.config import DEVIATIONS, TABLE_1, AIPoLConfig
+
+
+@pytest.mark.parametrize("domain", sorted(TABLE_1))
+def test_defaults_are_table_1_except_the_documented_deviations(domain):
+    config = AIPoLConfig.for_domain(domain)
+    paper = AIPoLConfig.for_domain(domain, paper=True)
+    for name, value in TABLE_1[domain].items():
+        assert getattr(paper, name) == value
+        if name not in DEVIATIONS[domain]:
+            assert getattr(config, name) == value, name
+    names = [f.name for f in dataclasses.fields(config)]
+    differing = {name for name in names if getattr(config, name) != getattr(paper, name)}
+    assert differing == set(DEVIATIONS[domain])
+
+
+def test_table_1_as_printed():
+    assert TABLE_1["mountain_car"]["cd_length"] == 1000 and TABLE_1["mountain_car"]["eta"] == 0.1
+    assert TABLE_1["bicycle"]["n_cds"] == 20 and TABLE_1["bicycle"]["cd_length"] == 5
+    assert TABLE_1["bicycle"]["q_constraints"] == 5000 and TABLE_1["bicycle"]["eta"] == 0.01
+    assert (TABLE_1["pendulum"]["u_C"], TABLE_1["pendulum"]["u_gamma"]) == (1e-5, 0.5)
+    assert AIPoLConfig.for_domain("bicycle").lookahead == 2  # Sec. 4.3
+
+
+def test_overrides_and_round_trip():
+    config = AIPoLConfig.for_domain("mountain_car", model_free=True, q_constraints=50)
+    assert config.model_free and config.q_constraints == 50
+    assert AIPoLConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match=r"Unknown AIPoLConfig fields \['colour'\]"):
+        AIPoLConfig.for_domain("mountain_car", colour="red")
+    with pytest.raises(ValueError, match="No defaults for domain 'cartpole'"):
+        AIPoLConfig.for_domain("cartpole")
+    with pytest.raises(ValueError, match="Unknown AIPoLConfig fields"):
+        AIPoLConfig.from_dict({**config.to_dict(), "extra": 1})
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("n_cds", 0, "n_cds must be an integer >= 1"),
+        ("cd_length", 1, r"cd_length must be an integer >= 2 \(a CD ranks at least two states\)"),
+        ("cd_length", 2.5, "cd_length must be an integer"),
+        ("u_C", 0.0, "u_C must be a finite number > 0"),
+        ("u_gamma", float("inf"), "u_gamma must be a finite number > 0"),
+        ("q_gamma", -1.0, "q_gamma must be a finite number > 0"),
+        ("eta", 1.5, r"eta must lie in \(0, 1\]"),
+        ("lookahead", 0, "lookahead must be an integer >= 1"),
+        ("lookahead", 5, r"lookahead must lie in \[1, 4\]"),
+        ("noise_samples", -1, "noise_samples must be an integer >= 0"),
+        ("q_horizon", 3, "q_horizon must be 1 or 2"),
+        ("cd_controller", "expert", "cd_controller must be one of 'neutral', 'random'"),
+        ("model_free", "yes", "model_free must be True or False"),
+        ("q_episode_length", 1, "q_episode_length must be an integer >= 2"),
+    ],
+)
+def test_out_of_range_values_are_refused(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        AIPoLConfig(**{field: value})

@@ -1,0 +1,140 @@
+"""pi_U through a transition model, pi_Q, and the fast kernel scorer."""
+
+import numpy as np
+import pytest
+
+from aipol_mj import suite
+from aipol_mj.counterdemo import StateFeatures
+from aipol_mj.model import Prediction, TransitionModel
+from aipol_mj.policies import KernelScorer, QGreedyPolicy, ValueGreedyPolicy, action_sequences
+from aipol_mj.ranking import RankSVM
+
+_IDENTITY = StateFeatures(np.array([0]), np.array([0.0]), np.array([1.0]))
+
+
+class ScriptedModel:
+    """A transition model whose branches end where a table says; it records its calls."""
+
+    def __init__(self, n_actions, final_value, failed=None, goal=None):
+        self.n_actions = n_actions
+        self.final_value, self.failed, self.goal = final_value, failed, goal
+        self.calls = []
+
+    def predict(self, state, sequences, noise=None):
+        self.calls.append((np.array(sequences), noise))
+        batch, horizon = sequences.shape
+        observations = np.zeros((batch, horizon, 1))
+        observations[:, -1, 0] = self.final_value(sequences, noise)
+        flags = [np.zeros((batch, horizon), bool) for _ in range(2)]
+        for flag, rule in zip(flags, (self.goal, self.failed), strict=True):
+            if rule is not None:
+                flag[:, -1] = rule(sequences)
+        return Prediction(observations, flags[0], flags[1])
+
+
+def _identity_value(rows):
+    return rows[:, 0]
+
+
+def test_one_step_takes_the_best_successor_in_one_batched_call():
+    model = ScriptedModel(3, lambda seq, _: np.array([0.2, 0.9, 0.5])[seq[:, 0]])
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY)
+    assert policy(np.zeros(1)) == 1
+    assert len(model.calls) == 1 and model.calls[0][0].tolist() == [[0], [1], [2]]
+
+
+def test_lookahead_maximises_over_continuations():
+    # Action 0 leads nowhere good unless followed by action 2, which is the best of all.
+    table = np.array([[0.1, 0.1, 0.95], [0.6, 0.6, 0.6], [0.5, 0.7, 0.5]])
+    model = ScriptedModel(3, lambda seq, _: table[seq[:, 0], seq[:, 1]])
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, lookahead=2)
+    assert policy(np.zeros(1)) == 0
+    assert np.allclose(np.argsort(policy.action_scores(np.zeros(1))), [1, 2, 0])
+    assert model.calls[-1][0].shape == (9, 2)
+
+
+def test_ties_go_to_the_lowest_action_index():
+    model = ScriptedModel(4, lambda seq, _: np.array([0.3, 0.7, 0.7, 0.7])[seq[:, 0]])
+    assert ValueGreedyPolicy(model, _identity_value, _IDENTITY)(np.zeros(1)) == 1
+
+
+def test_a_failing_branch_scores_below_every_other_and_a_goal_above():
+    values = np.array([0.99, 0.1, 0.5])
+    model = ScriptedModel(
+        3, lambda seq, _: values[seq[:, 0]], failed=lambda seq: seq[:, 0] == 0
+    )
+    assert ValueGreedyPolicy(model, _identity_value, _IDENTITY)(np.zeros(1)) == 2
+    model = ScriptedModel(3, lambda seq, _: values[seq[:, 0]], goal=lambda seq: seq[:, 0] == 1)
+    assert ValueGreedyPolicy(model, _identity_value, _IDENTITY)(np.zeros(1)) == 1
+    # With two steps, one failing continuation does not condemn a first action (max over a').
+    model = ScriptedModel(
+        2, lambda seq, _: np.where(seq[:, 0] == 0, 0.9, 0.2), failed=lambda seq: seq[:, 1] == 0
+    )
+    assert ValueGreedyPolicy(model, _identity_value, _IDENTITY, lookahead=2)(np.zeros(1)) == 0
+
+
+def test_noise_draws_are_averaged_and_fewer_failures_win():
+    draws = np.array([[[-1.0]], [[1.0]], [[3.0]]])  # k = 3 draws, lookahead 1
+
+    def value(seq, noise):
+        # Action 0: U = 0.5 + noise (mean 1.5); action 1: U = 1.2 whatever the noise.
+        return np.where(seq[:, 0] == 0, 0.5 + noise[:, 0, 0], 1.2)
+
+    model = ScriptedModel(2, value)
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, noise=draws)
+    assert policy.n_branches == 6 and policy(np.zeros(1)) == 0  # E U: 1.5 > 1.2
+    # Now action 0 fails under one draw of three: it loses to one that never fails.
+    model = ScriptedModel(2, value, failed=lambda seq: np.tile([True, False, False], 2) & (
+        seq[:, 0] == 0))
+    assert ValueGreedyPolicy(model, _identity_value, _IDENTITY, noise=draws)(np.zeros(1)) == 1
+    with pytest.raises(ValueError, match="noise must have shape"):
+        ValueGreedyPolicy(model, _identity_value, _IDENTITY, lookahead=2, noise=draws)
+
+
+def test_action_sequences_enumerate_all_in_order():
+    assert action_sequences(2, 2).tolist() == [[0, 0], [0, 1], [1, 0], [1, 1]]
+    assert action_sequences(5, 2).shape == (25, 2)
+
+
+def test_value_greedy_on_the_real_model_equals_brute_force():
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": 0})
+    env.reset()
+    for _ in range(7):
+        env.step(env.task.actions[2])
+    model = TransitionModel(env)
+    features = StateFeatures.for_task(env.task)
+
+    def energy(rows):  # a stand-in U: the pole's energy, upright at rest the highest
+        cos = rows[:, 0] * 2 - 1
+        velocity = rows[:, 2] * 20 - 10
+        return cos + 0.05 * velocity**2
+
+    policy = ValueGreedyPolicy(model, energy, features, lookahead=2)
+    state = model.get_state()
+    best = max(
+        range(3),
+        key=lambda a: max(
+            energy(features(model.predict(state, np.array([[a, b]])).observations[:, -1]))[0]
+            for b in range(3)
+        ),
+    )
+    assert policy(state) == best
+
+
+def test_kernel_scorer_equals_decision_function():
+    rng = np.random.default_rng(0)
+    X = rng.random((60, 3))
+    for kernel in ("rbf", "linear"):
+        ranker = RankSVM(C=10.0, gamma=3.0, kernel=kernel, random_state=0).fit(X, X.sum(axis=1))
+        rows = rng.random((9, 3))
+        assert np.allclose(KernelScorer(ranker)(rows), ranker.decision_function(rows), atol=1e-10)
+
+
+def test_q_policy_takes_the_best_action():
+    action_rows = np.array([[0.0], [0.5], [1.0]])
+
+    def q(rows):  # prefers the action closest to the state feature
+        return -np.abs(rows[:, 1] - rows[:, 0])
+
+    policy = QGreedyPolicy(q, _IDENTITY, action_rows)
+    assert [policy(np.array([x])) for x in (0.1, 0.45, 0.9)] == [0, 1, 2]
