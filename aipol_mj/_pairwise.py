@@ -8,20 +8,21 @@ on ``y`` and a threshold on ``f``), done here by divide and conquer over the ran
 (CDQ): at level ``L`` the ranks of a group are cut into blocks of ``2^(L+1)`` consecutive
 ranks, every pair whose ranks first fall apart at that level has its lower member in the
 left half of a block and its higher member in the right half, and one sort by
-``(block, value)`` counts all of them. Each level costs one O(n log n) sort, there are
-``ceil(log2(#ranks))`` levels, and memory stays O(n). The lowest levels, whose blocks hold
-few ranks, are cheaper as an explicit list of their O(n * leaf) pairs.
+``(block, value)`` counts all of them. Each level costs one O(n log n) sort and O(n)
+memory, there are ``ceil(log2(#ranks))`` levels. The lowest levels, whose blocks hold few
+ranks and few samples, are cheaper as an explicit list of their O(n * leaf) pairs.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-_LEAF_RANKS = 32  # blocks of at most this many ranks have their pairs listed explicitly
+_LEAF_RANKS = 16  # blocks of at most this many ranks have their pairs listed explicitly
+_LEAF_MAX_SAMPLES = 64  # ... unless such a block holds more samples than this (ties)
 
 
 class PairIndex:
-    """All ordered pairs ``y_i > y_j`` within groups, stored in O(n) (plus O(n * leaf)).
+    """All ordered pairs ``y_i > y_j`` within groups, stored in O(n log n) integers.
 
     Ties in ``y`` give no pair. Build once per fit; queries take a score vector.
     """
@@ -53,6 +54,12 @@ class PairIndex:
         n_levels = max(int(np.ceil(np.log2(n_ranks))), 0) if n_ranks > 1 else 0
         leaf_bits = int(np.floor(np.log2(max(leaf_ranks, 1))))
         leaf_bits = min(leaf_bits, n_levels)
+        # leaves are for few samples: with many ties a leaf of few ranks holds many samples
+        # and its listed pairs would grow quadratically, so shrink the leaves (or drop them)
+        while leaf_bits > 0 and np.bincount(
+                np.unique(g * (1 << 40) + (rank >> leaf_bits), return_inverse=True)[1].ravel()
+        ).max() > _LEAF_MAX_SAMPLES:
+            leaf_bits -= 1
         # explicit pairs inside leaf blocks (ranks sharing their high bits)
         self.leaf_hi, self.leaf_lo = self._leaf_pairs(rank, g, leaf_bits)
         # per level: sel marks the entry (u = f for lower members, v = f - margin for

@@ -78,7 +78,7 @@ def median_gamma(X: np.ndarray, random_state=None, max_samples: int = 1000) -> f
 
 
 def _pair_index(y, groups, n: int) -> PairIndex:
-    y = np.asarray(y, dtype=float).ravel()
+    y = check_array(y, ensure_2d=False, dtype=np.float64, input_name="y").ravel()
     if groups is not None:
         groups = np.asarray(groups).ravel()
         check_consistent_length(y, groups)
@@ -101,7 +101,7 @@ def pair_accuracy(y, scores, groups=None) -> float:
 
 def ranking_hinge_loss(y, scores, groups=None) -> float:
     """Sum over pairs ``y_i > y_j`` (same group) of ``max(0, 1 - (scores_i - scores_j))``,
-    the loss of the paper's Eq. 4 (with ``y = -t``), in O(n log n)."""
+    the all-pairs hinge loss that :meth:`RankSVM.fit` minimises, in O(n log n)."""
     scores = check_array(scores, ensure_2d=False, dtype=float).ravel()
     return hinge_oracle(_pair_index(y, groups, scores.shape[0]), scores)[0]
 
@@ -114,9 +114,9 @@ class RankSVM(BaseEstimator):
         1/2 ||f||_H^2 + C * sum_{pairs (i, j)} max(0, 1 - (f(x_i) - f(x_j)))
 
     where the pairs are every ``(i, j)`` of one group with ``y_i > y_j`` (:meth:`fit`; for a
-    counter-demonstration ``y = -t``, so earlier states rank higher: paper Eq. 4), or an
-    explicit weighted list (:meth:`fit_pairs`, paper Eq. 10). There is no intercept: scores
-    are only defined up to a constant and only their order matters.
+    counter-demonstration ``y = -t``, so earlier states rank higher), or an explicit
+    weighted list (:meth:`fit_pairs`). There is no intercept: scores are only defined up
+    to a constant and only their order matters.
 
     Parameters
     ----------
@@ -174,11 +174,11 @@ class RankSVM(BaseEstimator):
 
     Notes
     -----
-    Solver: OCAS (Franc & Sonnenburg, 2009), i.e. Joachims' 1-slack cutting planes
-    (SVM-perf, 2006) stabilised around the best point, over explicit kernel features. Each
-    iteration needs the loss and a subgradient over all pairs; both follow from per-sample
-    counts of violated pairs, found by sorting (as in Joachims 2006 and Airola et al. 2011)
-    in O(n log n) without listing the pairs.
+    Solver: Joachims' 1-slack cutting planes (SVM-perf, 2006), stabilised around the best
+    point as in OCAS (Franc & Sonnenburg, 2009), over explicit kernel features (see
+    :mod:`aipol_mj._solver`). Each iteration needs the loss and a subgradient over all pairs;
+    both follow from per-sample counts of violated pairs, found by sorting (as in Joachims
+    2006 and Airola et al. 2011) in O(n log n) without listing the pairs.
 
     scikit-learn's estimator checks all pass; ``NOT_APPLICABLE_CHECKS`` lists the regressor
     checks not run, and why (a ranker's score is a pair accuracy, not an R^2).
@@ -229,6 +229,8 @@ class RankSVM(BaseEstimator):
     def _features(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Features Phi with ``Phi @ w = f(X)`` and ``||w|| = ||f||_H``; sets the kernel
         attributes and returns the projection turning ``w`` into ``dual_coef_``."""
+        for stale in ("coef_", "dual_coef_", "landmarks_", "n_components_"):
+            self.__dict__.pop(stale, None)  # from an earlier fit with the other kernel
         if self.kernel == "linear":
             self.gamma_ = None
             return X, None

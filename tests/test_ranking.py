@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize
 from sklearn.base import clone
 from sklearn.exceptions import ConvergenceWarning
+from sklearn.metrics import roc_auc_score
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
@@ -154,6 +155,16 @@ def test_loss_and_accuracy_functions_match_listed_pairs():
     hinge = np.maximum(0, 1 - (f[p[:, 0]] - f[p[:, 1]])).sum()
     assert ranking_hinge_loss(y, f, groups) == pytest.approx(hinge, rel=1e-12)
     assert pair_accuracy(y, f, groups) == pytest.approx(brute_accuracy(y, f, groups))
+
+
+def test_many_ties_stay_linear_in_memory():
+    # two levels of 3,000 samples: 9e6 pairs, none of them listed
+    rng = np.random.default_rng(0)
+    y = np.repeat([1.0, 0.0], 3000)
+    f = rng.normal(size=6000) + y
+    index = PairIndex(y)
+    assert index.n_pairs == 9_000_000 and index.leaf_hi.size <= 64 * 6000
+    assert pair_accuracy(y, f) == pytest.approx(roc_auc_score(y, f), abs=1e-12)
 
 
 def test_score_counts_score_ties_as_errors_and_works_at_10000_states():
