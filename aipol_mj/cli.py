@@ -2,6 +2,7 @@
 
     aipol-mj video DOMAIN TASK --policy random|neutral --out PATH [--seconds S] [--camera NAME]
     aipol-mj tour [--out DIR]
+    aipol-mj reproduce [--quick] [--backend local|ray] [--address ADDR] [--out DIR]
 
 Each subcommand is a pair of functions here: ``_add_<name>_parser`` declares it, ``_run_<name>``
 runs it.
@@ -80,12 +81,32 @@ def _run_tour(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_reproduce_parser(subparsers) -> None:
+    from aipol_mj.reproduce import add_arguments
+
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="run the paper's experiments (Figs. 1-4): figures, CSV tables, results.md, videos",
+        description="Sweeps the paper's four experiments into OUT/results.sqlite (resumable: "
+        "rerun to continue), then writes OUT/<experiment>.png and .csv, OUT/results.md (the "
+        "paper's claims beside the measured values) and OUT/videos/<domain>.mp4.",
+    )
+    add_arguments(parser)
+    parser.set_defaults(run=_run_reproduce)
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    from aipol_mj.reproduce import run_from_args
+
+    return run_from_args(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="aipol-mj", description="Anti Imitation-based Policy Learning on a MuJoCo suite."
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_video_parser, _add_tour_parser):
+    for add in (_add_video_parser, _add_tour_parser, _add_reproduce_parser):
         add(subparsers)
     return parser
 

@@ -1,0 +1,53 @@
+"""Fig. 2 of the paper: the fraction of bicycle runs that balance, against the number and length
+of the counter-demonstrations.
+
+    python agents/bicycle_cds.py --quick
+    python agents/bicycle_cds.py --n-cds 1,5,20 --cd-lengths 2,5,10 --runs 100 --steps 30000
+"""
+
+from __future__ import annotations
+
+import sys
+
+import _common
+
+from aipol_mj import experiments
+from aipol_mj.reproduce import parse_list
+
+
+def main(argv=None) -> int:
+    parser = _common.parser(experiments.BICYCLE, __doc__.splitlines()[0])
+    parser.add_argument("--n-cds", help="comma-separated numbers of CDs (>= 1)")
+    parser.add_argument("--cd-lengths", help="comma-separated CD lengths (>= 2)")
+    parser.add_argument("--runs", type=int, help="runs (seeds) per cell")
+    parser.add_argument("--steps", type=int, help="steps a run must balance")
+    parser.add_argument(
+        "--target-cells",
+        help="extra cells with CDs from the equilibrium start, as N:LENGTH pairs (e.g. 1:5); "
+        "'none' for none",
+    )
+
+    def grid(args):
+        cells = None
+        if args.target_cells is not None:
+            text = args.target_cells.strip()
+            cells = (
+                ()
+                if text == "none"
+                else tuple(
+                    parse_list(pair.replace(":", ","), int) for pair in text.split(",") if pair
+                )
+            )
+        return {
+            "n_cds": parse_list(args.n_cds, int),
+            "cd_lengths": parse_list(args.cd_lengths, int),
+            "runs": args.runs,
+            "steps": args.steps,
+            "target_cells": cells,
+        }
+
+    return _common.run(experiments.BICYCLE, parser, grid, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

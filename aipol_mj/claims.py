@@ -1,0 +1,267 @@
+"""The paper's claims (Sec. 4) set beside what an experiment's table measured, for results.md."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+from aipol_mj import experiments as ex
+from aipol_mj.config import AIPoLConfig
+from aipol_mj.figures import format_number
+
+Rows = Sequence[Mapping[str, Any]]
+
+
+class Claim(NamedTuple):
+    """One line of results.md: a claim of the paper, its value there, and ours."""
+
+    experiment: str
+    claim: str
+    paper: str
+    measured: str
+
+
+def claims_of(name: str, rows: Rows) -> list[Claim]:
+    """The claims of experiment ``name``, measured on its table ``rows``."""
+    return {
+        ex.FRICTION: _friction,
+        ex.BICYCLE: _bicycle,
+        ex.MAPS: _maps,
+        ex.PENDULUM: _pendulum,
+    }[name](rows)
+
+
+def _count(row: Mapping[str, Any] | None) -> str:
+    if row is None or not row["runs"]:
+        return "no finished runs"
+    return f"{row['successes']}/{row['runs']}"
+
+
+# Fig. 1 ---------------------------------------------------------------------------------------
+
+
+def _steps(row: Mapping[str, Any] | None) -> str:
+    if row is None or row["steps_mean"] is None:
+        return "-"
+    return f"{row['steps_mean']:.0f} ± {row['steps_std']:.0f} steps ({_count(row)} to the goal)"
+
+
+def _friction(rows: Rows) -> list[Claim]:
+    name = ex.FRICTION
+    by = {(r["friction"], r["method"]): r for r in rows}
+    frictions = sorted({r["friction"] for r in rows})
+    if not frictions:
+        return [Claim(name, "steps to the goal vs friction (Fig. 1)", "-", "no finished runs")]
+    closest = min(frictions, key=lambda f: abs(f - 0.01))
+    claims = [
+        Claim(
+            name,
+            f"friction {closest:g}, 1 CD of 1,000 states: both AIPoL variants reach the goal",
+            "'excellent' for the known and the unknown model (Sec. 4.2)",
+            "; ".join(
+                f"{method}: {_steps(by.get((closest, method)))}"
+                for method in ex.METHODS
+                if (closest, method) in by
+            ),
+        )
+    ]
+
+    def compare(low: float, high: float, label: str, paper: str, aipol_wins: bool) -> None:
+        chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
+        pairs = [
+            (f, by[f, "model_based"], by[f, "sarsa"])
+            for f in chosen
+            if (f, "model_based") in by
+            and (f, "sarsa") in by
+            and by[f, "model_based"]["steps_mean"] is not None
+            and by[f, "sarsa"]["steps_mean"] is not None
+        ]
+        if not pairs:
+            return
+        wins = sum((a["steps_mean"] < s["steps_mean"]) == aipol_wins for _, a, s in pairs)
+        detail = ", ".join(
+            f"{f:g}: {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in pairs
+        )
+        who = "AIPoL (known model)" if aipol_wins else "SARSA"
+        claims.append(
+            Claim(
+                name,
+                label,
+                paper,
+                f"{who} takes fewer steps at {wins} of {len(pairs)} frictions "
+                f"(AIPoL vs SARSA mean steps, {detail})",
+            )
+        )
+
+    compare(
+        0.01,
+        0.02,
+        "moderate friction ].01, .02]: AIPoL outperforms SARSA",
+        "significantly better (Fig. 1)",
+        aipol_wins=True,
+    )
+    compare(
+        0.0,
+        0.005,
+        "low friction: SARSA outperforms AIPoL (quasi-reversible dynamics)",
+        "AIPoL dominated by SARSA (Fig. 1)",
+        aipol_wins=False,
+    )
+    reached = [
+        f for f in frictions if any(by.get((f, m)) and by[f, m]["successes"] for m in ex.METHODS)
+    ]
+    claims.append(
+        Claim(
+            name,
+            "high friction: the engine cannot climb the hill, every method fails",
+            "both fail above .02 (paper's dynamics)",
+            f"goal reached by some method up to friction {max(reached):g}"
+            if reached
+            else "no method reached the goal at any friction",
+        )
+    )
+    return claims
+
+
+# Fig. 2 ---------------------------------------------------------------------------------------
+
+
+def _bicycle(rows: Rows) -> list[Claim]:
+    name = ex.BICYCLE
+    by = {(r["n_cds"], r["cd_length"], r["cd_start"]): r for r in rows}
+    claims = []
+    for (n, length, start), claim, paper in (
+        (
+            (20, 5, "random"),
+            "20 CDs of length 5 from random states (Table 1) balance the bicycle",
+            "100/100 runs balance 30,000 steps",
+        ),
+        ((1, 5, "target"), "1 CD of length 5 from the equilibrium suffices", "100/100 runs"),
+    ):
+        row = by.get((n, length, start))
+        if row is not None:
+            claims.append(
+                Claim(name, claim, paper, f"{_count(row)} runs balance {row['steps']:,} steps")
+            )
+    perfect = [r for r in rows if r["runs"] and r["successes"] == r["runs"]]
+    if rows:
+        fewest = min(perfect, key=lambda r: (r["n_cds"] * r["cd_length"], r["n_cds"]), default=None)
+        claims.append(
+            Claim(
+                name,
+                "few, short CDs are enough (Fig. 2)",
+                "20 x 5 (random), 1 x 5 (equilibrium)",
+                "smallest CD budget with every run balancing: "
+                + (
+                    f"{fewest['n_cds']} x {fewest['cd_length']} ({fewest['cd_start']} start)"
+                    if fewest
+                    else "none in this grid"
+                ),
+            )
+        )
+    return claims
+
+
+# Fig. 3 ---------------------------------------------------------------------------------------
+
+
+def _maps(rows: Rows) -> list[Claim]:
+    name = ex.MAPS
+    done = [r for r in rows if r["status"] == "finished"]
+    if not done:
+        return [Claim(name, "the maps of Fig. 3", "-", "no finished runs")]
+
+    def mean(key: str) -> float:
+        return sum(r[key] for r in done) / len(done)
+
+    u, sarsa = mean("u_roughness"), mean("sarsa_value_roughness")
+    pi_q, pi_s, pi_u = (mean(f"{p}_boundary_fraction") for p in ("pi_q", "pi_sarsa", "pi_u"))
+    reached = sum(bool(r["trajectory_goal_reached"]) for r in done)
+    steps = ", ".join(str(r["trajectory_steps"]) for r in done)
+    return [
+        Claim(
+            name,
+            "U is very smooth compared to SARSA's value (Fig. 3.b-c)",
+            "qualitative",
+            f"roughness (mean abs Laplacian of the map scaled to [0, 1]): U "
+            f"{format_number(u)}, SARSA {format_number(sarsa)}",
+        ),
+        Claim(
+            name,
+            "pi_Q is much simpler than SARSA's policy (Fig. 3.e-f)",
+            "qualitative",
+            f"share of neighbouring grid cells with different actions: pi_Q "
+            f"{format_number(pi_q)}, SARSA {format_number(pi_s)} (pi_U {format_number(pi_u)})",
+        ),
+        Claim(
+            name,
+            "a typical model-free AIPoL trajectory reaches the goal (Fig. 3.d)",
+            "reaches it",
+            f"{reached}/{len(done)} runs reach it (steps: {steps})",
+        ),
+    ]
+
+
+# Fig. 4 ---------------------------------------------------------------------------------------
+
+
+def _pool(rows: Rows) -> str:
+    runs = sum(r["runs"] for r in rows)
+    if not runs:
+        return "no finished runs"
+    successes = sum(r["successes"] for r in rows)
+    times = [r["time_to_up_mean"] for r in rows if r["time_to_up_mean"] is not None]
+    time_text = f", mean time to up {sum(times) / len(times):.1f} s" if times else ""
+    cells = ", ".join(f"(C {r['C']:g}, 1/s2 {r['gamma']:g})" for r in rows)
+    return f"{successes}/{runs} succeed{time_text} [{cells}]"
+
+
+def _pendulum(rows: Rows) -> list[Claim]:
+    name = ex.PENDULUM
+    if not rows:
+        return [Claim(name, "sensitivity to C and 1/sigma^2 (Fig. 4)", "-", "no finished runs")]
+    Cs, gammas = sorted({r["C"] for r in rows}), sorted({r["gamma"] for r in rows})
+    claims = []
+    good = [r for r in rows if r["C"] == 1.0 and 1.7 <= r["gamma"] <= 2.7]
+    if good:
+        claims.append(
+            Claim(
+                name,
+                "C = 1, 1/sigma^2 in [1.7, 2.7]: up in about 3 s, and stays",
+                "success, 3 s",
+                _pool(good),
+            )
+        )
+    if len(Cs) > 1 and len(gammas) > 1:
+        small = [r for r in rows if r["C"] == Cs[0] and r["gamma"] == gammas[0]]
+        claims.append(
+            Claim(name, "C and 1/sigma^2 both very small: success", "success", _pool(small))
+        )
+    table_1 = [r for r in rows if r["C"] == 1e-5 and r["gamma"] == 0.5]
+    if table_1:
+        claims.append(Claim(name, "Table 1's C = 1e-5, 1/sigma^2 = .5", "success", _pool(table_1)))
+    default = AIPoLConfig.for_domain("pendulum")
+    mine = [r for r in rows if r["C"] == default.u_C and r["gamma"] == default.u_gamma]
+    if mine:
+        claims.append(
+            Claim(
+                name,
+                f"this package's default C = {default.u_C:g}, 1/sigma^2 = {default.u_gamma:g} "
+                f"({default.lookahead}-step look-ahead; aipol_mj.config.DEVIATIONS)",
+                "(not in the paper)",
+                _pool(mine),
+            )
+        )
+    if len(gammas) > 1 and gammas[-1] > default.u_gamma:
+        narrow = [r for r in rows if r["gamma"] == gammas[-1]]
+        reached = sum(r["reached_up"] for r in narrow)
+        runs = sum(r["runs"] for r in narrow)
+        claims.append(
+            Claim(
+                name,
+                f"narrowest kernel (1/sigma^2 = {gammas[-1]:g}): no generalisation, never up",
+                "does not reach the top",
+                f"{reached}/{runs} runs reach the up-state",
+            )
+        )
+    return claims

@@ -1,0 +1,249 @@
+"""The figures of the paper's experiments (Figs. 1-4) and the CSV tables behind them.
+
+Figures are drawn on ``matplotlib.figure.Figure`` objects (no pyplot state, no display needed)
+from the rows that `aipol_mj.experiments.table` returns, so a CSV read back gives the same
+figure.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+
+# Paper's Fig. 3 colours: red forward, blue backward, green neutral.
+ACTION_COLOURS = {"backward": "tab:blue", "neutral": "tab:green", "forward": "tab:red"}
+METHOD_STYLES = {
+    "model_based": dict(color="tab:blue", linestyle="-", label="AIPoL, known model (pi_U)"),
+    "model_free": dict(color="tab:cyan", linestyle="-.", label="AIPoL, model-free (pi_Q)"),
+    "sarsa": dict(color="tab:red", linestyle="--", label="SARSA(lambda)"),
+}
+
+
+def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """Writes ``rows`` (dicts) as a CSV with the union of their keys as the header."""
+    path = Path(path)
+    fields: list[str] = []
+    for row in rows:
+        fields.extend(key for key in row if key not in fields)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _save(figure: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    figure.savefig(path, dpi=120, bbox_inches="tight")
+    return path
+
+
+def _no_data(path: str | Path, title: str) -> Path:
+    figure = Figure(layout="constrained", figsize=(5, 3))
+    axes = figure.add_subplot()
+    axes.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=axes.transAxes)
+    axes.set_axis_off()
+    axes.set_title(title)
+    return _save(figure, path)
+
+
+def friction_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Fig. 1: steps per episode (mean and standard deviation over runs) against friction."""
+    title = "Mountain car: steps to the goal vs friction"
+    rows = [r for r in rows if r["steps_mean"] is not None]
+    if not rows:
+        return _no_data(path, title)
+    figure = Figure(layout="constrained", figsize=(6, 4))
+    axes = figure.add_subplot()
+    for method, style in METHOD_STYLES.items():
+        mine = sorted((r for r in rows if r["method"] == method), key=lambda r: r["friction"])
+        if not mine:
+            continue
+        x = np.array([r["friction"] for r in mine])
+        mean = np.array([r["steps_mean"] for r in mine])
+        std = np.array([r["steps_std"] for r in mine])
+        runs = max(r["runs"] for r in mine)
+        axes.errorbar(x, mean, yerr=std, capsize=3, marker="o", markersize=4, **style)
+        axes.fill_between(x, mean - std, mean + std, color=style["color"], alpha=0.1)
+    axes.set_xlabel("friction (fraction of speed lost per control step)")
+    axes.set_ylabel("steps per episode (1,000 = goal not reached)")
+    axes.set_title(f"{title} ({runs} runs per point)")
+    axes.legend()
+    axes.grid(alpha=0.3)
+    return _save(figure, path)
+
+
+def _heat_map(axes, values, x_labels, y_labels, x_name, y_name, colour_map, limits, text_format):
+    """An annotated heat map of ``values`` (rows: y labels); NaN cells read '-'."""
+    image = axes.imshow(
+        values, origin="lower", cmap=colour_map, vmin=limits[0], vmax=limits[1], aspect="auto"
+    )
+    axes.set_xticks(range(len(x_labels)), x_labels)
+    axes.set_yticks(range(len(y_labels)), y_labels)
+    axes.set_xlabel(x_name)
+    axes.set_ylabel(y_name)
+    for (i, j), value in np.ndenumerate(values):
+        if not np.isfinite(value):
+            axes.text(j, i, "-", ha="center", va="center", fontsize=8)
+            continue
+        red, green, blue, _ = image.cmap(image.norm(value))
+        dark = 0.299 * red + 0.587 * green + 0.114 * blue < 0.5
+        axes.text(
+            j,
+            i,
+            text_format.format(value),
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="white" if dark else "black",
+        )
+    return image
+
+
+def bicycle_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Fig. 2: the fraction of runs that balance, against the number and length of CDs."""
+    title = "Bicycle: fraction of runs balancing"
+    rows = [r for r in rows if r["success_fraction"] is not None]
+    if not rows:
+        return _no_data(path, title)
+    starts = sorted({r["cd_start"] for r in rows}, key=lambda s: (s == "target", s))
+    figure = Figure(layout="constrained", figsize=(5.5 * len(starts), 4.5))
+    for k, start in enumerate(starts):
+        mine = [r for r in rows if r["cd_start"] == start]
+        numbers = sorted({r["n_cds"] for r in mine})
+        lengths = sorted({r["cd_length"] for r in mine})
+        values = np.full((len(numbers), len(lengths)), np.nan)
+        for r in mine:
+            values[numbers.index(r["n_cds"]), lengths.index(r["cd_length"])] = r["success_fraction"]
+        axes = figure.add_subplot(1, len(starts), k + 1)
+        image = _heat_map(
+            axes,
+            values,
+            lengths,
+            numbers,
+            "CD length",
+            "number of CDs",
+            "viridis",
+            (0, 1),
+            "{:.2f}",
+        )
+        runs, steps = max(r["runs"] for r in mine), mine[0]["steps"]
+        axes.set_title(f"CDs from the {start} start\n({runs} runs, {steps:,} steps)")
+    figure.colorbar(image, ax=figure.axes, label="fraction balancing")
+    figure.suptitle(title)
+    return _save(figure, path)
+
+
+def pendulum_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Fig. 4: success rate and mean time to the up-state over C x 1/sigma^2."""
+    title = "Pendulum: sensitivity to the RankSVM's C and 1/sigma^2"
+    rows = [r for r in rows if r["success_rate"] is not None]
+    if not rows:
+        return _no_data(path, title)
+    Cs = sorted({r["C"] for r in rows})
+    gammas = sorted({r["gamma"] for r in rows})
+    success = np.full((len(Cs), len(gammas)), np.nan)
+    time_up = np.full_like(success, np.nan)
+    for r in rows:
+        index = Cs.index(r["C"]), gammas.index(r["gamma"])
+        success[index] = r["success_rate"]
+        if r["time_to_up_mean"] is not None:
+            time_up[index] = r["time_to_up_mean"]
+    labels_c = [f"{c:g}" for c in Cs]
+    labels_g = [f"{g:g}" for g in gammas]
+    figure = Figure(layout="constrained", figsize=(12, 4.5))
+    left, right = figure.add_subplot(1, 2, 1), figure.add_subplot(1, 2, 2)
+    image = _heat_map(
+        left, success, labels_g, labels_c, "1/sigma^2", "C", "viridis", (0, 1), "{:.1f}"
+    )
+    figure.colorbar(image, ax=left, label="success rate (up, and stayed up)")
+    finite = time_up[np.isfinite(time_up)]
+    limits = (0.0, float(finite.max()) if finite.size else 20.0)
+    image = _heat_map(
+        right, time_up, labels_g, labels_c, "1/sigma^2", "C", "magma_r", limits, "{:.1f}"
+    )
+    figure.colorbar(image, ax=right, label="mean time to the up-state (s)")
+    runs = max(r["runs"] for r in rows)
+    left.set_title(f"success rate ({runs} runs per cell)")
+    right.set_title("time to the up-state (runs that got up)")
+    figure.suptitle(title)
+    return _save(figure, path)
+
+
+def maps_figure(result: Mapping[str, Any], path: str | Path, seed: int | None = None) -> Path:
+    """Fig. 3: the CD, U, SARSA's value, one AIPoL trajectory and the three policy maps."""
+    positions, velocities = np.array(result["positions"]), np.array(result["velocities"])
+    extent = (positions[0], positions[-1], velocities[0], velocities[-1])
+    names = result["action_names"]
+    colours = ListedColormap([ACTION_COLOURS.get(name, "grey") for name in names])
+    figure = Figure(layout="constrained", figsize=(17, 8))
+    panels = figure.subplots(2, 4)
+
+    def plane(axes, title):
+        axes.set_xlim(extent[0], extent[1])
+        axes.set_ylim(extent[2], extent[3])
+        axes.set_xlabel("position x (m)")
+        axes.set_ylabel("velocity dx/dt (m/s)")
+        axes.set_title(title)
+
+    cd = np.array(result["cd"])
+    panels[0, 0].plot(cd[:, 0], cd[:, 1], ".", markersize=2, color="black")
+    panels[0, 0].plot(cd[0, 0], cd[0, 1], "o", color="tab:orange", label="start (target state)")
+    panels[0, 0].legend(loc="lower right", fontsize=8)
+    plane(panels[0, 0], f"(a) counter-demonstration ({len(cd)} states, neutral)")
+    for axes, key, title in (
+        (panels[0, 1], "u", "(b) pseudo-value U (AIPoL)"),
+        (panels[0, 2], "sarsa_value", "(c) SARSA's value max_a Q"),
+    ):
+        image = axes.imshow(
+            np.array(result[key]), origin="lower", extent=extent, aspect="auto", cmap="viridis"
+        )
+        figure.colorbar(image, ax=axes)
+        plane(axes, title)
+    path_xy = np.array(result["trajectory"])
+    panels[0, 3].plot(path_xy[:, 0], path_xy[:, 1], "-", color="tab:purple", linewidth=1)
+    panels[0, 3].plot(path_xy[0, 0], path_xy[0, 1], "o", color="tab:orange")
+    outcome = "goal" if result["trajectory_goal_reached"] else "no goal"
+    plane(panels[0, 3], f"(d) AIPoL (pi_Q) trajectory: {len(path_xy) - 1} steps, {outcome}")
+    for axes, key, title in (
+        (panels[1, 0], "pi_u", "(e) policy pi_U (known model)"),
+        (panels[1, 1], "pi_q", "(f) policy pi_Q (model-free)"),
+        (panels[1, 2], "pi_sarsa", "(g) SARSA's greedy policy"),
+    ):
+        axes.imshow(
+            np.array(result[key]),
+            origin="lower",
+            extent=extent,
+            aspect="auto",
+            cmap=colours,
+            vmin=-0.5,
+            vmax=len(names) - 0.5,
+            interpolation="nearest",
+        )
+        plane(axes, title)
+    panels[1, 3].set_axis_off()
+    panels[1, 3].legend(
+        handles=[Patch(color=ACTION_COLOURS.get(n, "grey"), label=n) for n in names],
+        loc="center",
+        title="action",
+    )
+    suffix = "" if seed is None else f" (run seed {seed})"
+    figure.suptitle(f"Mountain car: AIPoL and SARSA over the state plane{suffix}")
+    return _save(figure, path)
+
+
+def format_number(value: Any, digits: int = 3) -> str:
+    """A short text for a table cell: '-' for None, ints as ints, floats to ``digits``."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
