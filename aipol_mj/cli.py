@@ -3,6 +3,8 @@
     aipol-mj video DOMAIN TASK --policy random|neutral --out PATH [--seconds S] [--camera NAME]
     aipol-mj tour [--out DIR]
     aipol-mj reproduce [--quick] [--backend local|ray] [--address ADDR] [--out DIR]
+    aipol-mj train DOMAIN [--model-free] [--seed S] --out PATH
+    aipol-mj evaluate DOMAIN [--model-free] [--agent PATH] --runs N [--json PATH]
 
 Each subcommand is a pair of functions here: ``_add_<name>_parser`` declares it, ``_run_<name>``
 runs it.
@@ -101,12 +103,55 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     return run_from_args(args)
 
 
+def _add_train_parser(subparsers) -> None:
+    from aipol_mj.commands import add_train_arguments
+
+    parser = subparsers.add_parser(
+        "train",
+        help="fit an AIPoL agent on a suite task and save it (.npz)",
+        description="Generates the counter-demonstrations, fits U (and Q with --model-free) "
+        "with the domain's defaults (aipol_mj.config), and writes the agent file.",
+    )
+    add_train_arguments(parser)
+    parser.set_defaults(run=_run_train)
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from aipol_mj.commands import run_train
+
+    return run_train(args)
+
+
+def _add_evaluate_parser(subparsers) -> None:
+    from aipol_mj.commands import add_evaluate_arguments
+
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="N runs of AIPoL (N trainings, one episode each), or N episodes of a saved agent",
+        description="Prints a summary table; --json writes {runs: [...], summary: {...}}.",
+    )
+    add_evaluate_arguments(parser)
+    parser.set_defaults(run=_run_evaluate)
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from aipol_mj.commands import run_evaluate
+
+    return run_evaluate(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="aipol-mj", description="Anti Imitation-based Policy Learning on a MuJoCo suite."
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_video_parser, _add_tour_parser, _add_reproduce_parser):
+    for add in (
+        _add_video_parser,
+        _add_tour_parser,
+        _add_reproduce_parser,
+        _add_train_parser,
+        _add_evaluate_parser,
+    ):
         add(subparsers)
     return parser
 

@@ -230,6 +230,10 @@ class StateFeatures:
         if not np.all(self.high > self.low):
             raise ValueError(f"Feature bounds need high > low; got {self.low} and {self.high}.")
         self._scale = 1.0 / (self.high - self.low)
+        # Consecutive columns read as a slice: a view, not a gather, on every decision.
+        first = int(self.columns[0]) if len(self.columns) else 0
+        consecutive = np.array_equal(self.columns, np.arange(first, first + len(self.columns)))
+        self._select = slice(first, first + len(self.columns)) if consecutive else self.columns
 
     @classmethod
     def for_task(cls, task, observations: np.ndarray | None = None) -> StateFeatures:
@@ -265,4 +269,4 @@ class StateFeatures:
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
         """Features (..., dim) of flat observations (..., obs_dim)."""
-        return (observations[..., self.columns] - self.low) * self._scale
+        return (observations[..., self._select] - self.low) * self._scale

@@ -141,6 +141,7 @@ def evaluate(
     seed: int = 0,
     criterion: str | None = None,
     max_steps: int | None = None,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Plays ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) of a fitted agent.
 
@@ -149,7 +150,12 @@ def evaluate(
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}.")
     records = []
-    for k in range(episodes):
+    indices: Iterable[int] = range(episodes)
+    if progress:
+        from tqdm import tqdm
+
+        indices = tqdm(indices, desc="episodes", unit="episode")
+    for k in indices:
         record = run_episode(agent, env, seed + k, criterion, max_steps)
         record["seed"] = seed + k
         records.append(record)

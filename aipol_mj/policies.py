@@ -122,15 +122,17 @@ class ValueGreedyPolicy:
         """(n_actions,) scores of each first action from ``state``; the policy takes the max."""
         prediction = self.model.predict(state, self._sequences, self._noise)
         u = self.value(self.features(prediction.observations[:, -1]))
-        shape = (self.n_sequences, self.n_draws)
-        mean_u = u.reshape(shape).mean(axis=1)
-        goals = prediction.goal_reached[:, -1].reshape(shape).sum(axis=1)
-        failures = prediction.failed[:, -1].reshape(shape).sum(axis=1)
-        # Lexicographic (fewest failures, most goals, largest E U) as one number: the U term
-        # spans less than 1 after dividing by its range, the counts are integers.
-        spread = float(mean_u.max() - mean_u.min()) + 1.0
-        score = (goals - self._fail_weight * failures) + (mean_u - mean_u.min()) / spread
-        return score.reshape(self.n_actions, -1).max(axis=1)
+        goal, failed = prediction.goal_reached[:, -1], prediction.failed[:, -1]
+        if self.n_draws > 1:
+            shape = (self.n_sequences, self.n_draws)
+            u = u.reshape(shape).mean(axis=1)
+            goal, failed = goal.reshape(shape).sum(axis=1), failed.reshape(shape).sum(axis=1)
+        if goal.any() or failed.any():
+            # Lexicographic (fewest failures, most goals, largest E U) as one number: the U
+            # term spans less than 1 after dividing by its range, the counts are integers.
+            low = u.min()
+            u = (goal - self._fail_weight * failed) + (u - low) / (u.max() - low + 1.0)
+        return u.reshape(self.n_actions, -1).max(axis=1)
 
     def __call__(self, state: np.ndarray) -> int:
         """The action index pi_U(state) for a ``TransitionModel.get_state()`` vector."""

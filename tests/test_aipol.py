@@ -43,8 +43,8 @@ def car_free():
 def test_model_based_car_reaches_the_goal_from_the_standard_start():
     result = run_trials("mountain_car", "climb", AIPoLConfig.for_domain("mountain_car"), 3)
     assert result["summary"]["successes"] == 3
-    # The DP optimum on this car is about 175 steps (agents/aipol_targets.py prints it).
-    assert all(run["steps_to_goal"] < 1.3 * 175 for run in result["runs"])
+    # The optimum from these starts is about 168 steps (agents/aipol_targets.py searches it).
+    assert all(run["steps_to_goal"] < 1.3 * 168 for run in result["runs"])
     assert all(run["train_seconds"] > 0 for run in result["runs"])
 
 

@@ -1,0 +1,262 @@
+"""Measures the AIPoL targets on the suite's three tasks and prints every figure.
+
+    python agents/aipol_targets.py                      # all of it (the bicycle takes longest)
+    python agents/aipol_targets.py --quick              # fewer runs, shorter bicycle episodes
+    python agents/aipol_targets.py --only mountain_car pendulum --jobs 2
+
+As in the paper, a run is one training with its own seed followed by one evaluation episode
+from the task's standard start; N runs are N trainings. Figures:
+
+- Mountain car (friction 0.01): model-based, 1 CD x 1,000 steps, 20 runs: goals reached and mean
+  steps against the best achievable on this MJCF car from each run's start, found with the
+  exact model (`CarOptimum`: a search over bang-bang controls; value iteration on a 241 x 241
+  (position, velocity) grid was tried first, and its interpolated values, about 133 steps, are
+  too optimistic while its greedy policy, about 195 steps, is slower than AIPoL's); model-free
+  with 500 constraints, 20 runs.
+- Pendulum: model-based from 1 CD x 1,000, 10 runs: up (|theta| < pi/4 for 3 steps) and
+  staying up for the rest of the 20 s; the time to the up-state.
+- Bicycle: model-based with 20 CDs x 5 steps from random starts, 100 runs of 30,000 steps; the
+  same with 1 CD x 5 steps from equilibrium; model-free with 5,000 constraints.
+- Training time (CDs and fits) per domain, and the decision cost against the raw physics of its
+  look-ahead branches (``benchmarks/decision_cost.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from aipol_mj import suite
+from aipol_mj.config import AIPoLConfig
+from aipol_mj.counterdemo import seed_task
+from aipol_mj.evaluation import run_trials
+from aipol_mj.model import TransitionModel
+
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+# The best achievable on the mountain car ---------------------------------------------------
+
+
+class CarOptimum:
+    """Fewest steps to the goal from a start, by search over bang-bang controls with the model.
+
+    Minimum-time control of the car under a bounded force is bang-bang, and from rest in the
+    valley it takes a few swings: full force one way, then the other, switching a few times.
+    The search tries every sequence of up to ``switches`` switches on a coarse grid of
+    switching times, then every shift of the best one's switches by up to ``refine`` steps,
+    twice; each candidate is played by ``TransitionModel.predict`` (batched, exact), so the
+    result is a sequence the car really follows: an upper bound on the optimum, tight when the
+    optimum switches at most ``switches`` times (``AIPoL`` switches 3 times here).
+    """
+
+    def __init__(self, friction: float, horizon: int = 220, switches: int = 3) -> None:
+        self.env = suite.load("mountain_car", "climb", task_kwargs={"friction": friction})
+        self.model = TransitionModel(self.env)
+        self.horizon, self.switches = horizon, switches
+        names = list(self.env.task.ACTION_NAMES)
+        self.pushes = (names.index("backward"), names.index("forward"))
+
+    def _sequences(self, first: int, times: np.ndarray) -> np.ndarray:
+        """(len(times), horizon) action sequences starting with push ``first``, switching at
+        each row's times (a time >= horizon never happens)."""
+        steps = np.arange(self.horizon)
+        flips = (steps[None, :, None] >= times[:, None, :]).sum(-1) % 2
+        other = self.pushes[1] if first == self.pushes[0] else self.pushes[0]
+        return np.where(flips == 0, first, other).astype(np.intp)
+
+    def _steps(self, state: np.ndarray, sequences: np.ndarray) -> np.ndarray:
+        """Steps to the goal of each sequence (horizon + 1 if it never gets there)."""
+        out = []
+        for chunk in np.array_split(sequences, max(1, len(sequences) // 300)):
+            goal = self.model.predict(state, chunk).goal_reached
+            out.append(np.where(goal.any(1), goal.argmax(1) + 1, self.horizon + 1))
+        return np.concatenate(out)
+
+    def steps_from(self, seed: int, coarse: int = 10, refine: int = 5) -> int:
+        env = self.env
+        seed_task(env, seed)
+        env.reset()
+        state = self.model.get_state()
+        never = self.horizon  # a switch time that never comes
+        grid = list(range(coarse, self.horizon, coarse))
+        rows = [
+            sorted(c) + [never] * (self.switches - len(c))
+            for k in range(self.switches + 1)
+            for c in itertools.combinations(grid, k)
+        ]
+        candidates = [(first, np.array(rows)) for first in self.pushes]
+        best = (self.horizon + 1, None, None)
+        for first, times in candidates:
+            steps = self._steps(state, self._sequences(first, times))
+            k = int(np.argmin(steps))
+            best = min(best, (int(steps[k]), first, times[k]), key=lambda b: b[0])
+        for width in (refine, 2):
+            steps_now, first, times = best
+            if first is None:
+                break
+            offsets = range(-width, width + 1)
+            shifts = np.array(list(itertools.product(offsets, repeat=self.switches)))
+            shifted = np.sort(np.clip(times[None, :] + shifts, 1, never), axis=1)
+            steps = self._steps(state, self._sequences(first, shifted))
+            k = int(np.argmin(steps))
+            if steps[k] < steps_now:
+                best = (int(steps[k]), first, shifted[k])
+        return best[0]
+
+
+# Reporting ----------------------------------------------------------------------------------
+
+
+def _stats(records, key):
+    values = [r[key] for r in records if r.get(key) is not None]
+    return (np.mean(values), np.median(values)) if values else (float("nan"), float("nan"))
+
+
+def _line(label: str, text: str) -> None:
+    print(f"  {label:<52} {text}", flush=True)
+
+
+def _trials(domain, config, runs, task_kwargs=None, max_steps=None, jobs=1):
+    task = suite.TASKS_BY_DOMAIN[domain][0]
+    started = time.perf_counter()
+    result = run_trials(
+        domain, task, config, runs, task_kwargs=task_kwargs, max_steps=max_steps, n_jobs=jobs,
+        progress=True,
+    )
+    result["wall_seconds"] = time.perf_counter() - started
+    return result
+
+
+def _training(label: str, result) -> None:
+    seconds = [r["train_seconds"] for r in result["runs"]]
+    _line(f"{label}: training time (CDs and fits)",
+          f"median {np.median(seconds):.2f} s, max {np.max(seconds):.2f} s")
+
+
+def mountain_car(runs: int, jobs: int, report: dict) -> None:
+    print("Mountain car, friction 0.01", flush=True)
+    config = AIPoLConfig.for_domain("mountain_car")
+    based = _trials("mountain_car", config, runs, {"friction": 0.01}, jobs=jobs)
+    optimum = CarOptimum(0.01)
+    best = [optimum.steps_from(r["seed"]) for r in based["runs"]]
+    steps = [r["steps"] for r in based["runs"]]
+    successes = sum(r["success"] for r in based["runs"])
+    ratio = np.mean(steps) / np.mean(best)
+    _line("model-based, 1 CD x 1,000: runs reaching the goal", f"{successes} / {runs}")
+    _line("model-based: mean steps to the goal",
+          f"{np.mean(steps):.1f} (median {np.median(steps):.0f})")
+    _line("best achievable (bang-bang search, same starts): mean steps",
+          f"{np.mean(best):.1f} (min {np.min(best)}, max {np.max(best)})")
+    _line("ratio AIPoL / best (target <= 1.3)", f"{ratio:.3f}")
+    _training("model-based", based)
+    free_config = AIPoLConfig.for_domain("mountain_car", model_free=True)
+    free = _trials("mountain_car", free_config, runs, {"friction": 0.01}, jobs=jobs)
+    free_successes = sum(r["success"] for r in free["runs"])
+    _line(f"model-free, {free_config.q_constraints} constraints: runs reaching the goal",
+          f"{free_successes} / {runs} (target >= {int(np.ceil(0.9 * runs))})")
+    _line("model-free: mean steps (successful runs)",
+          f"{np.mean([r['steps'] for r in free['runs'] if r['success']] or [np.nan]):.1f}")
+    _training("model-free", free)
+    report["mountain_car"] = {
+        "model_based": based, "best_steps": best,
+        "ratio": ratio, "model_free": free,
+    }
+
+
+def pendulum(runs: int, jobs: int, report: dict) -> None:
+    print("Pendulum swing-up", flush=True)
+    result = _trials("pendulum", AIPoLConfig.for_domain("pendulum"), runs, jobs=jobs)
+    successes = sum(r["success"] for r in result["runs"])
+    up_mean, up_median = _stats(result["runs"], "time_to_up")
+    _line("1 CD x 1,000: runs up and staying up for the 20 s", f"{successes} / {runs}")
+    _line("time to the up-state (paper: about 3 s)",
+          f"mean {up_mean:.2f} s, median {up_median:.2f} s")
+    _training("model-based", result)
+    report["pendulum"] = result
+
+
+def bicycle(runs: int, steps: int, free_runs: int, jobs: int, report: dict) -> None:
+    print(f"Bicycle, {steps:,} steps", flush=True)
+    kwargs = {"time_limit": (steps + 1) * 0.01}
+    cells = {
+        "20 CDs x 5 from random starts": AIPoLConfig.for_domain("bicycle"),
+        "1 CD x 5 from equilibrium": AIPoLConfig.for_domain(
+            "bicycle", n_cds=1, cd_length=5, cd_start="target"
+        ),
+    }
+    report["bicycle"] = {}
+    for label, config in cells.items():
+        result = _trials("bicycle", config, runs, kwargs, max_steps=steps, jobs=jobs)
+        balanced = [r["steps_balanced"] for r in result["runs"]]
+        successes = sum(r["success"] and r["steps"] >= steps for r in result["runs"])
+        _line(f"model-based, {label}: runs balancing",
+              f"{successes} / {runs} (target >= {int(np.ceil(0.95 * runs))})")
+        _line("  steps balanced", f"mean {np.mean(balanced):.0f}, median "
+              f"{np.median(balanced):.0f}, max {np.max(balanced)}")
+        _training("  model-based", result)
+        report["bicycle"][label] = result
+    config = AIPoLConfig.for_domain("bicycle", model_free=True)
+    result = _trials("bicycle", config, free_runs, kwargs, max_steps=steps, jobs=jobs)
+    balanced = [r["steps_balanced"] for r in result["runs"]]
+    successes = sum(r["success"] and r["steps"] >= steps for r in result["runs"])
+    _line(f"model-free, {config.q_constraints} constraints: runs balancing",
+          f"{successes} / {free_runs}")
+    _line("  steps balanced", f"mean {np.mean(balanced):.0f}, median {np.median(balanced):.0f}")
+    _training("  model-free", result)
+    report["bicycle"]["model_free"] = result
+
+
+def decision_cost(domains) -> None:
+    sys.path.insert(0, str(_ROOT))
+    from benchmarks.decision_cost import measure
+
+    print("Decision cost (target: <= 3 x the raw physics of the branches)", flush=True)
+    for domain in domains:
+        m = measure(domain, repeats=5)
+        _line(
+            f"{domain}: {m['branches']} branches, {m['physics_steps']} mj_steps",
+            f"decision {m['decision_us']:.0f} us; bare mj_steps {m['mj_step_us']:.0f} us "
+            f"(x{m['decision_us'] / m['mj_step_us']:.2f}); bare rollout "
+            f"{m['rollout_us']:.0f} us (x{m['decision_us'] / m['rollout_us']:.2f})",
+        )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer runs, shorter episodes")
+    parser.add_argument(
+        "--only", nargs="+", default=["mountain_car", "pendulum", "bicycle", "decision_cost"],
+        choices=["mountain_car", "pendulum", "bicycle", "decision_cost"],
+    )
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes for the runs")
+    parser.add_argument("--json", type=Path, default=None, help="write every record here")
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", module="aipol_mj.ranking")
+    report: dict = {}
+    if "mountain_car" in args.only:
+        mountain_car(5 if args.quick else 20, args.jobs, report)
+    if "pendulum" in args.only:
+        pendulum(3 if args.quick else 10, args.jobs, report)
+    if "bicycle" in args.only:
+        if args.quick:
+            bicycle(10, 3000, 5, args.jobs, report)
+        else:
+            bicycle(100, 30_000, 20, args.jobs, report)
+    if "decision_cost" in args.only:
+        decision_cost(["mountain_car", "pendulum", "bicycle"])
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=1, default=float))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,120 @@
+"""Cost of one pi_U decision against the raw physics of its look-ahead branches.
+
+A decision of the model-based agent predicts every branch (|A|^lookahead sequences x k noise
+draws) in one ``TransitionModel.predict`` call and scores them with U. Its floor is the
+physics those branches need: branches x lookahead x substeps ``mj_step`` calls. This script
+prints, per domain and in one process (so the ratios compare like with like), the median
+microseconds of a decision, of the same number of bare ``mj_step`` calls, and of one bare
+``mujoco.rollout`` call over the same branches, and the ratios.
+
+    python benchmarks/decision_cost.py [--repeats 7] [--domains mountain_car pendulum bicycle]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from threadpoolctl import threadpool_limits
+
+from aipol_mj import suite
+from aipol_mj.aipol import AIPoL
+
+TASKS = {"mountain_car": "climb", "pendulum": "swingup", "bicycle": "balance"}
+_INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+_FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+
+def _median_us(function, calls: int, repeats: int) -> float:
+    """Median over ``repeats`` blocks of the mean microseconds of ``calls`` calls."""
+    blocks = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        for _ in range(calls):
+            function()
+        blocks.append((time.perf_counter() - started) / calls * 1e6)
+    return float(np.median(blocks))
+
+
+def measure(domain: str, repeats: int, calls: int = 200) -> dict[str, float]:
+    env = suite.load(domain, TASKS[domain], task_kwargs={"random": 0})
+    agent = AIPoL.for_domain(domain).fit(env, seed=0)
+    planner, model = agent._planner, agent._model
+    # States along the agent's own episode, so that the decisions are the ones it makes.
+    env.reset()
+    states = []
+    for _ in range(calls):
+        states.append(model.get_state())
+        time_step = env.step(agent.actions_[agent.act_now()])
+        if time_step.last():
+            env.reset()
+    cycle = iter(states * (repeats + 2))
+
+    decision = _median_us(lambda: planner(next(cycle)), calls, repeats)
+
+    branches, horizon = planner.n_branches, planner.lookahead
+    physics_steps = branches * horizon * model.n_sub_steps
+    mj_model = env.physics.model.ptr
+    data = mujoco.MjData(mj_model)
+    mujoco.mj_setState(mj_model, data, states[0], _INTEGRATION)
+
+    def mj_steps():
+        for _ in range(physics_steps):
+            mujoco.mj_step(mj_model, data)
+
+    bare_steps = _median_us(mj_steps, max(1, calls // 10), repeats)
+    mujoco.mj_setState(mj_model, data, states[0], _INTEGRATION)
+
+    initial = np.empty((branches, mujoco.mj_stateSize(mj_model, _FULLPHYSICS)))
+    mujoco.mj_getState(mj_model, data, initial[0], _FULLPHYSICS)
+    initial[:] = initial[0]
+    warmstart = np.zeros((branches, mj_model.nv))
+    controls = np.zeros((branches, horizon * model.n_sub_steps, mj_model.nu))
+    runner, datas = rollout.Rollout(nthread=0), [mujoco.MjData(mj_model)]
+    state_out = np.empty((branches, controls.shape[1], initial.shape[1]))
+    sensors_out = np.empty((branches, controls.shape[1], mj_model.nsensordata))
+    bare_rollout = _median_us(
+        lambda: runner.rollout(
+            [mj_model] * branches, datas, initial_state=initial, control=controls,
+            initial_warmstart=warmstart, state=state_out, sensordata=sensors_out,
+            nstep=controls.shape[1], skip_checks=True,
+        ),
+        calls,
+        repeats,
+    )
+    return {
+        "branches": branches,
+        "physics_steps": physics_steps,
+        "decision_us": decision,
+        "mj_step_us": bare_steps,
+        "rollout_us": bare_rollout,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--domains", nargs="+", default=list(TASKS), choices=list(TASKS))
+    args = parser.parse_args()
+    warnings.filterwarnings("ignore")
+    print(
+        f"{'domain':<13} {'branches':>8} {'mj_steps':>8} {'decision us':>12} "
+        f"{'mj_step us':>11} {'rollout us':>11} {'/ mj_step':>10} {'/ rollout':>10}"
+    )
+    with threadpool_limits(limits=1):
+        for domain in args.domains:
+            m = measure(domain, args.repeats)
+            print(
+                f"{domain:<13} {m['branches']:>8} {m['physics_steps']:>8} "
+                f"{m['decision_us']:>12.1f} {m['mj_step_us']:>11.1f} {m['rollout_us']:>11.1f} "
+                f"{m['decision_us'] / m['mj_step_us']:>10.2f} "
+                f"{m['decision_us'] / m['rollout_us']:>10.2f}"
+            )
+
+
+if __name__ == "__main__":
+    main()
