@@ -41,6 +41,13 @@ EXACT_MAX_SAMPLES = 500
 _EIG_RTOL = 1e-10
 _CHUNK = 1 << 22  # kernel entries computed at once when mapping many samples
 
+
+def _one_blas_thread():
+    # The products here are thin (n x m by m x r, matrix-vector in the solver): one BLAS
+    # thread is about as fast, while threads spinning against other processes made a fit
+    # of 1,000 states 10-50x slower on a loaded 2-core machine (measured).
+    return threadpool_limits(limits=1, user_api="blas")
+
 # scikit-learn's estimator checks: every check of parametrize_with_checks passes (the estimator
 # type is None: a ranker is neither a regressor nor a classifier), and so do the regressor
 # checks about a real-valued y (check_regressors_int, check_supervised_y_2d). Expected to fail:
@@ -278,16 +285,17 @@ class RankSVM(BaseEstimator):
         index = _pair_index(y, groups, X.shape[0])
         if index.n_pairs == 0:
             raise ValueError("No ordered pair to fit: y takes a single value in every group.")
-        Phi, proj = self._features(X)
         C = float(self.C)
-
-        def oracle(w):
-            f = Phi @ w
-            loss, c = hinge_oracle(index, f)
-            return C * loss, -C * (Phi.T @ c)
-
         self.n_pairs_ = index.n_pairs
-        return self._solve(oracle, Phi, proj)
+        with _one_blas_thread():
+            Phi, proj = self._features(X)
+
+            def oracle(w):
+                f = Phi @ w
+                loss, c = hinge_oracle(index, f)
+                return C * loss, -C * (Phi.T @ c)
+
+            return self._solve(oracle, Phi, proj)
 
     def fit_pairs(self, X, pairs, sample_weight=None) -> RankSVM:
         """Fit on explicit pairs: ``X[i]`` should rank above ``X[j]`` for each ``(i, j)``.
@@ -325,25 +333,23 @@ class RankSVM(BaseEstimator):
             raise ValueError(f"sample_weight has {s.shape[0]} values for {hi.size} pairs.")
         if np.any(s < 0) or not np.any(s > 0):
             raise ValueError("sample_weight must be non-negative, with a positive entry.")
-        Phi, proj = self._features(X)
         C = float(self.C)
-
-        def oracle(w):
-            f = Phi @ w
-            d = f[hi] - f[lo]
-            sv = np.where(d < 1.0, s, 0.0)
-            c = np.bincount(hi, sv, minlength=n) - np.bincount(lo, sv, minlength=n)
-            return C * float(sv.sum() - sv @ d), -C * (Phi.T @ c)
-
         self.n_pairs_ = float(s.sum())
-        return self._solve(oracle, Phi, proj)
+        with _one_blas_thread():
+            Phi, proj = self._features(X)
+
+            def oracle(w):
+                f = Phi @ w
+                d = f[hi] - f[lo]
+                sv = np.where(d < 1.0, s, 0.0)
+                c = np.bincount(hi, sv, minlength=n) - np.bincount(lo, sv, minlength=n)
+                return C * float(sv.sum() - sv @ d), -C * (Phi.T @ c)
+
+            return self._solve(oracle, Phi, proj)
 
     def _solve(self, oracle, Phi: np.ndarray, proj: np.ndarray | None) -> RankSVM:
-        # the passes are matrix-vector products over thin features: one BLAS thread is as
-        # fast and avoids threads spinning against each other on a loaded machine
-        with threadpool_limits(limits=1, user_api="blas"):
-            res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
-                                          max_iter=int(self.max_iter))
+        res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
+                                      max_iter=int(self.max_iter))
         w = res["w"]
         if proj is None:
             self.coef_ = w
@@ -367,7 +373,8 @@ class RankSVM(BaseEstimator):
         X = validate_data(self, X, dtype=np.float64, reset=False)
         if self.kernel == "linear":
             return X @ self.coef_
-        return self._kernel_map(X, self.landmarks_, self.dual_coef_)
+        with _one_blas_thread():
+            return self._kernel_map(X, self.landmarks_, self.dual_coef_)
 
     def predict(self, X) -> np.ndarray:
         """Same as :meth:`decision_function` (ranking scores)."""

@@ -24,6 +24,7 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.kernel_approximation import Nystroem
 from sklearn.svm import LinearSVC
+from threadpoolctl import threadpool_limits
 
 from aipol_mj.ranking import RankSVM, median_gamma, pair_accuracy
 
@@ -93,7 +94,9 @@ def fit_baseline(X: np.ndarray, gamma: float, n_components: int) -> np.ndarray:
     """Pairwise transform of Nystroem features + LinearSVC(hinge), the same objective and
     kernel landmarks count as RankSVM; returns the scores. Holds T^2/2 x m features."""
     T = len(X)
-    phi = Nystroem(gamma=gamma, n_components=n_components, random_state=0).fit_transform(X)
+    with threadpool_limits(limits=1, user_api="blas"):  # as RankSVM runs its products
+        phi = Nystroem(gamma=gamma, n_components=n_components,
+                       random_state=0).fit_transform(X)
     i, j = np.triu_indices(T, 1)  # i earlier than j: i ranks higher
     sign = np.where(np.random.default_rng(0).random(i.size) < 0.5, 1.0, -1.0)
     Z = phi[i]
