@@ -28,6 +28,7 @@ only observations.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -156,6 +157,13 @@ class AIPoL:
                 f"eta (now {cfg.eta}) or q_transitions (now {cfg.q_transitions})."
             )
         self.q_constraints_available_ = constraints.available
+        if constraints.available < cfg.q_constraints:
+            warnings.warn(
+                f"Only {constraints.available} of the {cfg.q_constraints} Q constraints asked "
+                f"for passed Eq. 12-13; Q is fitted on those. Raise q_transitions (now "
+                f"{cfg.q_transitions}) or eta (now {cfg.eta}) for more.",
+                stacklevel=3,
+            )
         rows = q_rows(
             self.features_, constraints.observations, constraints.actions, self.action_features_
         )

@@ -68,8 +68,9 @@ DEVIATIONS: dict[str, dict[str, str]] = {
 #: Settings outside Table 1 (the paper gives them in the text, or not at all).
 _DOMAIN_SETTINGS: dict[str, dict[str, Any]] = {
     "mountain_car": dict(lookahead=1, q_start="uniform", q_horizon=1),
-    # Sec. 4.3: the effect of an action on the angles shows two steps later.
-    "bicycle": dict(lookahead=2, q_start="random", q_horizon=2),
+    # Sec. 4.3: the effect of an action on the angles shows two steps later. With eta = 1 %,
+    # 8,000 random transitions leave about 8,000 constraints to draw Table 1's 5,000 from.
+    "bicycle": dict(lookahead=2, q_start="random", q_horizon=2, q_transitions=8000),
     "pendulum": dict(lookahead=1, q_start="uniform", q_horizon=1),
 }
 
