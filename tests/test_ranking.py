@@ -85,6 +85,15 @@ def reference_dual(K, pairs, C, weights=None):
     return -res.fun, primal_objective(K, a, pairs, C, s)
 
 
+def score_tolerance(a, b):
+    """Bound on |f_a(x) - f_b(x)| for two fits of one problem (rbf kernel, k(x, x) = 1).
+
+    The objective is 1-strongly convex in w, so ||w - w*||^2 <= 2 (F(w) - F*) <= 2 gap,
+    and |f(x) - f*(x)| <= ||w - w*|| ||phi(x)|| <= sqrt(2 gap).
+    """
+    return np.sqrt(2 * a.duality_gap_) + np.sqrt(2 * b.duality_gap_)
+
+
 def brute_accuracy(y, f, groups=None):
     p = listed_pairs(y, groups)
     return np.mean(f[p[:, 0]] > f[p[:, 1]])
@@ -221,7 +230,8 @@ def test_fit_pairs_on_all_pairs_equals_fit_with_groups():
     b = RankSVM(C=1.0, gamma=0.5).fit_pairs(X, listed_pairs(y, groups))
     assert a.n_pairs_ == b.n_pairs_ == 3 * 435
     assert a.objective_ == pytest.approx(b.objective_, rel=2e-4)
-    np.testing.assert_allclose(a.decision_function(X), b.decision_function(X), atol=0.05)
+    np.testing.assert_allclose(a.decision_function(X), b.decision_function(X), rtol=0,
+                               atol=score_tolerance(a, b))
 
 
 def test_groups_only_constrain_within_group():
@@ -274,7 +284,7 @@ def test_permuting_rows_permutes_scores(seed):
     a = RankSVM(C=1.0, gamma=1.0).fit(X, y)
     b = RankSVM(C=1.0, gamma=1.0).fit(X[perm], y[perm])
     np.testing.assert_allclose(b.decision_function(X[perm]), a.decision_function(X)[perm],
-                               rtol=1e-3, atol=1e-3 * np.ptp(a.decision_function(X)))
+                               rtol=0, atol=score_tolerance(a, b))
     assert b.objective_ == pytest.approx(a.objective_, rel=2e-4)
 
 
