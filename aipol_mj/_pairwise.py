@@ -7,10 +7,12 @@ higher and once as the lower member. This is two-dimensional dominance counting 
 on ``y`` and a threshold on ``f``), done here by divide and conquer over the ranks of ``y``
 (CDQ): at level ``L`` the ranks of a group are cut into blocks of ``2^(L+1)`` consecutive
 ranks, every pair whose ranks first fall apart at that level has its lower member in the
-left half of a block and its higher member in the right half, and one sort by
-``(block, value)`` counts all of them. Each level costs one O(n log n) sort and O(n)
-memory, there are ``ceil(log2(#ranks))`` levels. The lowest levels, whose blocks hold few
-ranks and few samples, are cheaper as an explicit list of their O(n * leaf) pairs.
+left half of a block and its higher member in the right half, and ordering the samples by
+``(block, value)`` counts all of them with one cumulative sum. The values are sorted once
+per query; each level then only partitions that order by block (a stable sort, radix up
+to 65,536 blocks), so a query costs O(n log n), with O(n) memory per level and
+``ceil(log2(#ranks))`` levels. The lowest levels, whose blocks hold few ranks and few
+samples, are cheaper as an explicit list of their O(n * leaf) pairs.
 """
 
 from __future__ import annotations
