@@ -143,9 +143,15 @@ class AIPoL:
 
     def _fit_q(self, env: control.Environment, trace_seed: int, q_seed: int) -> None:
         cfg = self.config
+        try:
+            model = TransitionModel(env)
+        except ValueError:  # a task without the suite's model surface: step the env itself
+            model = None
         episodes = random_trajectories(
-            env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, seed=trace_seed
+            env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, trace_seed, model
         )
+        if model is not None:
+            model.close()
         traces = triplets(episodes, cfg.q_horizon, env.task)
         u = KernelScorer(self.u_)
         constraints = q_constraints(

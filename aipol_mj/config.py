@@ -41,9 +41,10 @@ TABLE_1: dict[str, dict[str, Any]] = {
 DEVIATIONS: dict[str, dict[str, str]] = {
     "mountain_car": {
         "q_gamma": (
-            "0.1 instead of 1e-3: with C2 = 1e3 on features in [0, 1], 1e-3 leaves Q almost "
+            "0.03 instead of 1e-3: with C2 = 1e3 on features in [0, 1], 1e-3 leaves Q almost "
             "constant in the action (pi_Q agrees with pi_U on about half of the state plane "
-            "and the car does not reach the goal); 0.01-0.1 agree on over 90 %."
+            "and the car does not reach the goal); 0.01-0.1 agree on about 90 %, and 0.03 "
+            "reached the goal in 40 of 40 runs (0.01: 19/20, 0.1: 37/40, 0.3: 16/20)."
         ),
     },
     "bicycle": {},
@@ -75,7 +76,7 @@ _DOMAIN_SETTINGS: dict[str, dict[str, Any]] = {
 }
 
 _OVERRIDES: dict[str, dict[str, Any]] = {
-    "mountain_car": dict(q_gamma=0.1),
+    "mountain_car": dict(q_gamma=0.03),
     "bicycle": {},
     "pendulum": dict(u_C=2e-3, u_gamma=6.0, lookahead=2),
 }

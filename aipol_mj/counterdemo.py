@@ -16,6 +16,7 @@ import numpy as np
 from dm_control.rl import control
 
 from aipol_mj.config import CONTROLLERS
+from aipol_mj.model import TransitionModel
 
 _INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
@@ -27,14 +28,15 @@ class CounterDemonstration:
     Attributes:
       observations: (T, obs_dim) flat observations, the start first.
       states: (T, nstate) MuJoCo integration states (``mjSTATE_INTEGRATION``) of those steps;
-        ``aipol_mj.model.TransitionModel.set_state`` puts an env back in any of them.
+        ``aipol_mj.model.TransitionModel.set_state`` puts an env back in any of them. None
+        for traces rolled out in one batch by `random_trajectories`.
       actions: (T - 1,) indices into ``task.actions`` taken between consecutive states.
       terminated: Whether the episode ended by the task's termination before the requested
         length (the bicycle fell, the car reached its goal).
     """
 
     observations: np.ndarray
-    states: np.ndarray
+    states: np.ndarray | None
     actions: np.ndarray
     terminated: bool
 
@@ -188,20 +190,66 @@ def random_trajectories(
     episode_length: int,
     start: str,
     seed: int = 0,
+    model: TransitionModel | None = None,
 ) -> list[CounterDemonstration]:
-    """Random-controller episodes from ``start`` holding about ``n_transitions`` transitions.
+    """Random-controller episodes from ``start`` holding at least ``n_transitions`` transitions.
 
-    These are the traces (s, a, s') of the model-free variant (paper Alg. 2).
+    These are the traces (s, a, s') of the model-free variant (paper Alg. 2). With ``model``
+    (the env's `TransitionModel`) all episodes after their resets run in one batched rollout,
+    which steps exactly as ``env.step`` (the task's noise drawn from its generator as well) but
+    without Python in the loop; the episodes then keep observations only (``states`` None).
     """
     actions = task_actions(env)
     rng = np.random.default_rng(seed)
-    choose = _controller("random", actions, rng)
     seed_task(env, int(rng.integers(2**31)))
+    if model is None:
+        choose = _controller("random", actions, rng)
+        episodes, collected = [], 0
+        while collected < n_transitions:
+            episode = run_controller(env, start, choose, episode_length)
+            episodes.append(episode)
+            collected += len(episode) - 1
+        return episodes
+
+    check_start(env, start)
     episodes, collected = [], 0
     while collected < n_transitions:
-        episode = run_controller(env, start, choose, episode_length)
-        episodes.append(episode)
-        collected += len(episode) - 1
+        count = -(-(n_transitions - collected) // (episode_length - 1))
+        episodes.extend(_batched_random_episodes(env, model, start, count, episode_length, rng))
+        collected = sum(len(episode) - 1 for episode in episodes)
+    return episodes
+
+
+def _batched_random_episodes(
+    env: control.Environment,
+    model: TransitionModel,
+    start: str,
+    count: int,
+    length: int,
+    rng: np.random.Generator,
+) -> list[CounterDemonstration]:
+    task, saved_start = env.task, env.task.start
+    task.start = start
+    starts, first = [], []
+    try:
+        for _ in range(count):
+            env.reset()
+            starts.append(model.get_state())
+            first.append(flat_observation(env))
+    finally:
+        task.start = saved_start
+    taken = rng.integers(len(task_actions(env)), size=(count, length - 1))
+    noise_dim = int(getattr(task, "noise_dim", 0))
+    noise = np.asarray(task.sample_noise(taken.shape), dtype=float) if noise_dim else None
+    prediction = model.predict(np.array(starts), taken, noise)
+    episodes = []
+    for k in range(count):
+        ended = np.flatnonzero(prediction.terminated[k])
+        steps = int(ended[0]) + 1 if len(ended) else length - 1
+        observations = np.concatenate([first[k][None], prediction.observations[k, :steps]])
+        episodes.append(
+            CounterDemonstration(observations, None, taken[k, :steps], bool(len(ended)))
+        )
     return episodes
 
 

@@ -64,12 +64,32 @@ def test_same_seed_same_cds_other_seed_other_cds():
     assert len({tuple(cd.observations[0]) for cd in first}) == 4
 
 
-def test_random_trajectories_hold_the_requested_transitions():
+@pytest.mark.parametrize("batched", [False, True], ids=["env.step", "one rollout"])
+def test_random_trajectories_hold_the_requested_transitions(batched):
     env = _env("mountain_car")
-    episodes = random_trajectories(env, 250, 100, "uniform", seed=0)
+    model = TransitionModel(env) if batched else None
+    episodes = random_trajectories(env, 250, 100, "uniform", seed=0, model=model)
     assert sum(len(e) - 1 for e in episodes) >= 250
     assert len({tuple(e.observations[0]) for e in episodes}) == len(episodes)
     assert len(set(np.concatenate([e.actions for e in episodes]).tolist())) == 3
+    # Each trace is what the env does: replay one from its start.
+    episode = episodes[1]
+    with env.physics.reset_context():
+        env.physics.set_track_state(*episode.observations[0])
+    replay = [env.step(env.task.actions[a]).observation for a in episode.actions[:30]]
+    replay = np.array([np.concatenate(list(o.values())) for o in replay])
+    assert np.allclose(replay, episode.observations[1:31], atol=1e-9)
+
+
+def test_batched_random_trajectories_end_at_the_fall():
+    env = _env("bicycle")
+    episodes = random_trajectories(env, 2000, 400, "random", seed=1, model=TransitionModel(env))
+    assert sum(len(e) - 1 for e in episodes) >= 2000
+    fallen = [e for e in episodes if e.terminated]
+    assert fallen and all(len(e) <= 400 and e.states is None for e in episodes)
+    for episode in fallen:
+        failed = env.task.failed(episode.observations)
+        assert failed[-1] and not failed[:-1].any()
 
 
 @pytest.mark.parametrize(
