@@ -6,6 +6,15 @@ follow Table 1 except where a value was measured not to work on this package's f
 physics; each such difference is listed in ``DEVIATIONS`` with the reason, and
 ``AIPoLConfig.for_domain(domain, paper=True)`` gives the Table 1 values instead.
 
+Bicycle: the defaults are Table 1's, and on this suite's MuJoCo bicycle (the Whipple benchmark
+bicycle with a rider on a servo) they do not balance: with 20 CDs x 5 steps from random
+starts, or 1 CD x 5 from equilibrium, the agent falls after about 50 steps (0 of 100 runs
+balance; the neutral action alone lasts about 200). Five-step CDs barely order the states
+there (a value that does balance, steering into the fall, agrees with their time order on 55 %
+of the pairs), and even a U ranked by the random controller's time to fall over 100 full CDs
+gives a greedy policy that falls within 300 steps, with one- or two-step look-ahead, with or
+without Eq. 6's noise draws.
+
 Kernel widths: the Gaussian kernel ``exp(-gamma ||x - x'||^2)`` (gamma = 1/sigma^2 in the
 paper's notation) is evaluated on features scaled to [0, 1] per coordinate (see
 ``aipol_mj.counterdemo.StateFeatures``), so gamma is relative to a unit-width state box: with

@@ -33,22 +33,24 @@ class KernelScorer:
         if self.linear:
             self.coef = np.asarray(ranker.coef_, dtype=float)
             return
-        self.landmarks = np.ascontiguousarray(ranker.landmarks_, dtype=float)
+        landmarks = np.asarray(ranker.landmarks_, dtype=float)
         self.dual_coef = np.asarray(ranker.dual_coef_, dtype=float)
         self.gamma = float(ranker.gamma_)
-        self._landmark_norms = np.einsum("ij,ij->i", self.landmarks, self.landmarks)
+        # -gamma ||x - z||^2 = x . (2 gamma z) - gamma ||z||^2 - gamma ||x||^2, the first two
+        # terms' factors computed once.
+        self._cross = np.ascontiguousarray(2.0 * self.gamma * landmarks.T)
+        self._offset = -self.gamma * np.einsum("ij,ij->i", landmarks, landmarks)
 
     def __call__(self, rows: np.ndarray) -> np.ndarray:
         rows = np.asarray(rows, dtype=float)
         if self.linear:
             return rows @ self.coef
-        squared = (
-            np.einsum("ij,ij->i", rows, rows)[:, None]
-            - 2.0 * (rows @ self.landmarks.T)
-            + self._landmark_norms
-        )
-        np.maximum(squared, 0.0, out=squared)
-        return np.exp(-self.gamma * squared) @ self.dual_coef
+        exponent = rows @ self._cross
+        exponent += self._offset
+        exponent -= self.gamma * np.einsum("ij,ij->i", rows, rows)[:, None]
+        np.minimum(exponent, 0.0, out=exponent)  # rounding must not put a point nearer than 0
+        np.exp(exponent, out=exponent)
+        return exponent @ self.dual_coef
 
 
 def action_sequences(n_actions: int, lookahead: int) -> np.ndarray:
