@@ -132,7 +132,7 @@ class TransitionModel:
                 f"state must have shape ({self.nstate},) or (B, {self.nstate}) "
                 f"(mjSTATE_INTEGRATION of this model), got {state.shape}."
             )
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise ValueError("state holds NaN or inf.")
         return state
 
@@ -157,7 +157,14 @@ class TransitionModel:
           ValueError: for shapes or indices that do not fit the task.
           dm_control.rl.control.PhysicsError: if a branch diverges.
         """
-        state = self._check_state(state)
+        return self.branches(action_sequences, noise).predict(state)
+
+    def branches(self, action_sequences: np.ndarray, noise: np.ndarray | None = None) -> Branches:
+        """The action sequences (and noise) of `predict`, prepared once for many states.
+
+        A policy that asks the same branches at every decision keeps the returned `Branches`
+        and calls its ``predict(state)``: the controls are built and checked only here.
+        """
         sequences = np.asarray(action_sequences)
         if sequences.ndim != 2 or not np.issubdtype(sequences.dtype, np.integer):
             raise ValueError(
@@ -168,47 +175,14 @@ class TransitionModel:
         if sequences.size and (sequences.min() < 0 or sequences.max() >= n_actions):
             raise ValueError(f"action indices must lie in [0, {n_actions - 1}].")
         batch, horizon = sequences.shape
-        if state.ndim == 2 and state.shape[0] != batch:
-            raise ValueError(f"{state.shape[0]} states given for {batch} action sequences.")
         noise = self._check_noise(noise, batch, horizon)
-
-        states = np.broadcast_to(state, (batch, self.nstate))
-        initial_state = np.ascontiguousarray(states[:, self._physics_columns])
-        warmstart = np.ascontiguousarray(states[:, self._warmstart_columns])
         ctrl = self.task.control(self.task.actions[sequences], noise)
         # Each control step holds its ctrl for n_sub_steps physics steps. One more step at the
         # end: a rollout records the sensors computed at the start of each step, i.e. those of
         # the state before it, so the sensors of the state after step k appear at step k + 1.
         ctrl = np.repeat(ctrl, self.n_sub_steps, axis=1)
         ctrl = np.ascontiguousarray(np.concatenate([ctrl, ctrl[:, -1:]], axis=1), dtype=float)
-        nstep = ctrl.shape[1]
-
-        runner, datas = self._runner(batch * nstep)
-        for data in datas:
-            data.warning.number[:] = 0
-        physics_out = np.empty((batch, nstep, len(self._physics_columns)))
-        sensors_out = np.empty((batch, nstep, self._model.nsensordata))
-        runner.rollout(
-            [self._model] * batch,
-            datas,
-            initial_state=initial_state,
-            control=ctrl,
-            initial_warmstart=warmstart,
-            state=physics_out,
-            sensordata=sensors_out,
-            nstep=nstep,
-            skip_checks=True,
-        )
-        sensors = sensors_out[:, self.n_sub_steps :: self.n_sub_steps]
-        diverged = any(data.warning.number[_DIVERGENCE_WARNINGS].any() for data in datas)
-        if diverged or not np.all(np.isfinite(sensors)):
-            raise control.PhysicsError(
-                "The physics diverged in a predicted branch (bad qpos, qvel or qacc)."
-            )
-        observations = self.observation_map.flat(sensors)
-        goal = np.logical_or.accumulate(self.task.goal_reached(observations), axis=1)
-        failed = np.logical_or.accumulate(self.task.failed(observations), axis=1)
-        return Prediction(observations, goal, failed)
+        return Branches(self, ctrl, horizon)
 
     def _check_noise(self, noise: np.ndarray | None, batch: int, horizon: int) -> np.ndarray | None:
         noise_dim = getattr(self.task, "noise_dim", 0)
@@ -237,3 +211,57 @@ class TransitionModel:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+
+
+class Branches:
+    """Controls of a batch of action sequences, ready to be rolled out from any state.
+
+    Made by `TransitionModel.branches`; ``predict(state)`` is `TransitionModel.predict` for
+    these sequences, without rebuilding their controls.
+    """
+
+    def __init__(self, model: TransitionModel, ctrl: np.ndarray, horizon: int) -> None:
+        self._owner = model
+        self.batch, self.nstep = ctrl.shape[:2]
+        self.horizon = horizon
+        self._ctrl = ctrl
+        self._models = [model._model] * self.batch
+        self._runner, self._datas = model._runner(self.batch * self.nstep)
+        # Rollout buffers, reused across calls; what predict returns is always a fresh array.
+        self._initial_state = np.empty((self.batch, len(model._physics_columns)))
+        self._warmstart = np.empty((self.batch, len(model._warmstart_columns)))
+        self._sensors_out = np.empty((self.batch, self.nstep, model._model.nsensordata))
+
+    def predict(self, state: np.ndarray) -> Prediction:
+        """Rolls the sequences forward from ``state``, (nstate,) or (B, nstate)."""
+        owner = self._owner
+        state = owner._check_state(state)
+        if state.ndim == 2 and state.shape[0] != self.batch:
+            raise ValueError(f"{state.shape[0]} states given for {self.batch} action sequences.")
+        self._initial_state[:] = state[..., owner._physics_columns]
+        self._warmstart[:] = state[..., owner._warmstart_columns]
+        for data in self._datas:
+            data.warning.number[:] = 0
+        self._runner.rollout(
+            self._models,
+            self._datas,
+            initial_state=self._initial_state,
+            control=self._ctrl,
+            initial_warmstart=self._warmstart,
+            state=None,
+            sensordata=self._sensors_out,
+            nstep=self.nstep,
+            skip_checks=True,
+        )
+        n_sub = owner.n_sub_steps
+        sensors = self._sensors_out[:, n_sub::n_sub]
+        diverged = any(data.warning.number[_DIVERGENCE_WARNINGS].any() for data in self._datas)
+        if diverged or not np.isfinite(sensors).all():
+            raise control.PhysicsError(
+                "The physics diverged in a predicted branch (bad qpos, qvel or qacc)."
+            )
+        observations = owner.observation_map.flat(sensors)
+        task = owner.task
+        goal = np.logical_or.accumulate(task.goal_reached(observations), axis=1)
+        failed = np.logical_or.accumulate(task.failed(observations), axis=1)
+        return Prediction(observations, goal, failed)

@@ -115,6 +115,7 @@ class ValueGreedyPolicy:
         self._sequences = np.ascontiguousarray(np.repeat(sequences, self.n_draws, axis=0))
         # Weight of one failing draw: more than all goal draws and any spread of U together.
         self._fail_weight = float(self.n_draws + 1)
+        self._branches = model.branches(self._sequences, self._noise)
 
     @property
     def n_branches(self) -> int:
@@ -122,7 +123,7 @@ class ValueGreedyPolicy:
 
     def action_scores(self, state: np.ndarray) -> np.ndarray:
         """(n_actions,) scores of each first action from ``state``; the policy takes the max."""
-        prediction = self.model.predict(state, self._sequences, self._noise)
+        prediction = self._branches.predict(state)
         u = self.value(self.features(prediction.observations[:, -1]))
         goal, failed = prediction.goal_reached[:, -1], prediction.failed[:, -1]
         if self.n_draws > 1:

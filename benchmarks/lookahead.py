@@ -2,7 +2,8 @@
 
 For each task, in one run: raw ``mujoco.mj_step`` microseconds per physics step, ``env.step``
 microseconds per control step, one-branch ``TransitionModel.predict`` microseconds, and one
-decision of a 2-step lookahead over all |A|^2 branches as one batched call (microseconds per
+decision of a 2-step lookahead over all |A|^2 branches as one batched call of prepared
+``TransitionModel.branches``, as a policy makes it (microseconds per
 decision, per branch-step, and the ratio of its cost per physics step to the raw mj_step floor;
 target <= 2). Figures are medians over repeats.
 
@@ -72,17 +73,18 @@ def measure(domain: str, task: str, task_kwargs: dict, repeats: int) -> dict[str
     env_us = _median_us(env_step, 500, repeats)
     one = np.zeros((1, 1), dtype=int)
     one_us = _median_us(lambda: model.predict(state, one), 500, repeats)
-    branches = np.array(list(itertools.product(range(n_actions), repeat=2)))
-    decision_us = _median_us(lambda: model.predict(state, branches), 100, repeats)
-    physics_steps = branches.size * model.n_sub_steps
+    sequences = np.array(list(itertools.product(range(n_actions), repeat=2)))
+    branches = model.branches(sequences)  # prepared once, as a policy does
+    decision_us = _median_us(lambda: branches.predict(state), 100, repeats)
+    physics_steps = sequences.size * model.n_sub_steps
     return {
-        "branches": len(branches),
+        "branches": len(sequences),
         "n_sub_steps": model.n_sub_steps,
         "raw_us": raw_us,
         "env_step_us": env_us,
         "one_branch_us": one_us,
         "decision_us": decision_us,
-        "branch_step_us": decision_us / branches.size,
+        "branch_step_us": decision_us / sequences.size,
         "ratio": decision_us / physics_steps / raw_us,
     }
 

@@ -110,3 +110,21 @@ def test_a_task_without_actions_is_refused():
 
     with pytest.raises(ValueError, match="actions"):
         TransitionModel(dm_suite.load("pendulum", "swingup"))
+
+
+def test_prepared_branches_predict_as_predict_from_any_state(env_and_model):
+    env, model = env_and_model
+    sequences = np.array([[0, 2], [1, 1], [2, 0]])
+    branches = model.branches(sequences)
+    for _ in range(3):
+        state = model.get_state()
+        direct = model.predict(state, sequences)
+        prepared = branches.predict(state)
+        for field in ("observations", "goal_reached", "failed"):
+            assert np.array_equal(getattr(direct, field), getattr(prepared, field))
+        env.step(env.task.actions[2])
+    first = branches.predict(state).observations
+    branches.predict(model.get_state())  # buffers are reused, returned arrays are not
+    assert np.array_equal(first, branches.predict(state).observations)
+    with pytest.raises(ValueError, match="2 states given for 3"):
+        branches.predict(np.stack([state, state]))

@@ -31,6 +31,16 @@ class ScriptedModel:
                 flag[:, -1] = rule(sequences)
         return Prediction(observations, flags[0], flags[1])
 
+    def branches(self, sequences, noise=None):
+        """Prepared branches, as `TransitionModel.branches`: each predict is one recorded call."""
+        model = self
+
+        class _Branches:
+            def predict(self, state):
+                return model.predict(state, sequences, noise)
+
+        return _Branches()
+
 
 def _identity_value(rows):
     return rows[:, 0]
