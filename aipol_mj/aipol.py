@@ -133,7 +133,8 @@ class AIPoL:
             if noise_dim and cfg.noise_samples:
                 seed_task(env, int(noise_seed))
                 self.noise_ = np.asarray(
-                    env.task.sample_noise((cfg.noise_samples, cfg.lookahead)), dtype=float
+                    env.task.sample_noise((cfg.noise_samples, cfg.lookahead * cfg.hold)),
+                    dtype=float,
                 )
         self.fit_seconds_["total"] = time.perf_counter() - started
         self.task_signature_ = persistence.task_signature(env)
@@ -201,7 +202,12 @@ class AIPoL:
                 self._model.close()
             self._model = TransitionModel(env, nthread=1)
             self._planner = ValueGreedyPolicy(
-                self._model, self._u_scorer, self.features_, self.config.lookahead, self.noise_
+                self._model,
+                self._u_scorer,
+                self.features_,
+                self.config.lookahead,
+                self.noise_,
+                hold=self.config.hold,
             )
         return self
 

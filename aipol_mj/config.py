@@ -15,6 +15,17 @@ of the pairs), and even a U ranked by the random controller's time to fall over 
 gives a greedy policy that falls within 300 steps, with one- or two-step look-ahead, with or
 without Eq. 6's noise draws.
 
+Holding each action of a branch for ``hold`` steps (Sec. 5's commitment to an action) lets
+the look-ahead see falls 0.3-0.4 s ahead, and then the bicycle balances, but through the
+failure ranking of ``ValueGreedyPolicy``, not through U. For 2,000 steps, two decisions held
+20 steps each balance 9 of 10 runs with the learned U and 10 of 10 with a constant U; one
+decision held 20 steps then 20 neutral steps (branches built by hand) 7 of 10 with the learned
+U and 10 of 10 with a constant one. With 15 + 15 or 20 + 10 steps a constant U still balances
+(4 of 4 runs, 1,000 steps) where the learned U falls after about 55 steps. Within 10 held
+steps, where no fall shows yet, the learned U and a constant one both fall after about 50
+steps, whatever the CDs (random or neutral controller, 5 or 50 states, random or target
+starts). So ``hold`` stays 1 here.
+
 Kernel widths: the Gaussian kernel ``exp(-gamma ||x - x'||^2)`` (gamma = 1/sigma^2 in the
 paper's notation) is evaluated on features scaled to [0, 1] per coordinate (see
 ``aipol_mj.counterdemo.StateFeatures``), so gamma is relative to a unit-width state box: with
@@ -120,6 +131,8 @@ class AIPoLConfig:
     # Greedy policy pi_U through the known model.
     lookahead: int = 1
     """Control steps looked ahead per decision (2 for the bicycle, Sec. 4.3)."""
+    hold: int = 1
+    """Control steps each action of a look-ahead branch is held for (1: Eq. 5-6 as written)."""
     noise_samples: int = 0
     """k noise draws averaged per branch (Eq. 6); 0 plans on the noise-free model (Eq. 5)."""
 
@@ -142,7 +155,7 @@ class AIPoLConfig:
     """Start of the random-controller episodes: a name of ``task.STARTS``."""
 
     def __post_init__(self) -> None:
-        for name in ("n_cds", "lookahead", "q_constraints", "q_horizon", "q_transitions"):
+        for name in ("n_cds", "lookahead", "hold", "q_constraints", "q_horizon", "q_transitions"):
             _check_int(name, getattr(self, name), low=1)
         _check_int("cd_length", self.cd_length, low=2, why="a CD ranks at least two states")
         _check_int("noise_samples", self.noise_samples, low=0)

@@ -64,8 +64,11 @@ class ValueGreedyPolicy:
     With ``lookahead`` l = 1 this is Eq. 5 (noise-free model) or Eq. 6 (``noise`` holds k
     draws of the task noise, and U(s') is averaged over them). With l > 1 it is the
     look-ahead policy of Sec. 4.3: argmax_a max_{a_2..a_l} E U(s^(l)), the max taken over the
-    continuations of each first action. Every branch (|A|^l sequences x k draws) goes to
-    ``model.predict`` in one batched call.
+    continuations of each first action. With ``hold`` L > 1 every action of a sequence is
+    held for L control steps (the commitment to an action over a sequence of time-steps of
+    Sec. 5), so a branch spans l * L steps at the cost of |A|^l branches; the failure ranking
+    below then sees L times further (``aipol_mj.config`` has the bicycle's figures). Every
+    branch (|A|^l sequences x k draws) goes to ``model.predict`` in one batched call.
 
     Terminal branches are ranked before U: a branch that fails (the task's ``failed``, e.g.
     the bicycle falls) anywhere inside the look-ahead scores below every branch that does not,
@@ -80,8 +83,9 @@ class ValueGreedyPolicy:
       model: The transition model of the env the policy acts in.
       value: U on feature rows, e.g. a fitted RankSVM's ``decision_function``.
       features: The observation-to-feature map U was fitted on.
-      lookahead: l >= 1.
-      noise: None, or (k, l, noise_dim) task noise draws (``task.sample_noise((k, l))``).
+      lookahead: l >= 1 decisions per branch.
+      noise: None, or (k, l * L, noise_dim) task noise draws (``task.sample_noise((k, l * L))``).
+      hold: L >= 1 control steps each action of a branch is held for.
     """
 
     def __init__(
@@ -91,22 +95,29 @@ class ValueGreedyPolicy:
         features: StateFeatures,
         lookahead: int = 1,
         noise: np.ndarray | None = None,
+        hold: int = 1,
     ) -> None:
+        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 1:
+            raise ValueError(
+                f"hold must be an integer >= 1 (control steps per action), got {hold!r}."
+            )
         self.model = model
         self.value = value
         self.features = features
         self.lookahead = int(lookahead)
+        self.hold = int(hold)
+        self.horizon = self.lookahead * self.hold
         self.n_actions = model.n_actions
-        sequences = action_sequences(self.n_actions, self.lookahead)
+        sequences = np.repeat(action_sequences(self.n_actions, self.lookahead), self.hold, axis=1)
         self.n_sequences = len(sequences)
         if noise is None:
             self.n_draws = 1
             self._noise = None
         else:
             noise = np.asarray(noise, dtype=float)
-            if noise.ndim != 3 or noise.shape[1] != self.lookahead:
+            if noise.ndim != 3 or noise.shape[1] != self.horizon:
                 raise ValueError(
-                    f"noise must have shape (k, lookahead={self.lookahead}, noise_dim), "
+                    f"noise must have shape (k, lookahead * hold={self.horizon}, noise_dim), "
                     f"got {noise.shape}."
                 )
             self.n_draws = len(noise)

@@ -32,6 +32,8 @@ def test_overrides_and_round_trip():
     config = AIPoLConfig.for_domain("mountain_car", model_free=True, q_constraints=50)
     assert config.model_free and config.q_constraints == 50
     assert AIPoLConfig.from_dict(config.to_dict()) == config
+    held = AIPoLConfig.for_domain("bicycle", hold=20)
+    assert held.hold == 20 and AIPoLConfig.from_dict(held.to_dict()) == held
     with pytest.raises(ValueError, match=r"Unknown AIPoLConfig fields \['colour'\]"):
         AIPoLConfig.for_domain("mountain_car", colour="red")
     with pytest.raises(ValueError, match="No defaults for domain 'cartpole'"):
@@ -52,6 +54,8 @@ def test_overrides_and_round_trip():
         ("eta", 1.5, r"eta must lie in \(0, 1\]"),
         ("lookahead", 0, "lookahead must be an integer >= 1"),
         ("lookahead", 5, r"lookahead must lie in \[1, 4\]"),
+        ("hold", 0, "hold must be an integer >= 1"),
+        ("hold", 2.0, "hold must be an integer >= 1"),
         ("noise_samples", -1, "noise_samples must be an integer >= 0"),
         ("q_horizon", 3, "q_horizon must be 1 or 2"),
         ("cd_controller", "expert", "cd_controller must be one of 'neutral', 'random'"),

@@ -63,6 +63,28 @@ def test_lookahead_maximises_over_continuations():
     assert model.calls[-1][0].shape == (9, 2)
 
 
+def test_hold_repeats_each_action_and_picks_the_best_held_branch():
+    # U of a branch: the number of steps spent on action 2, minus a penalty for action 0.
+    def held_value(seq, _):
+        return (seq == 2).sum(axis=1) - 3.0 * (seq == 0).sum(axis=1)
+
+    model = ScriptedModel(3, held_value)
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=4)
+    assert policy(np.zeros(1)) == 2
+    assert model.calls[-1][0].tolist() == [[0] * 4, [1] * 4, [2] * 4]
+    assert np.allclose(policy.action_scores(np.zeros(1)), [-12.0, 0.0, 4.0])
+    # Composed with two decisions: |A|^2 branches of 2 x L steps, each half held.
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, lookahead=2, hold=3)
+    assert policy(np.zeros(1)) == 2 and policy.horizon == 6
+    sequences = model.calls[-1][0]
+    assert sequences.shape == (9, 6) and sequences[3].tolist() == [1, 1, 1, 0, 0, 0]
+    with pytest.raises(ValueError, match="noise must have shape"):
+        ValueGreedyPolicy(model, _identity_value, _IDENTITY, noise=np.zeros((2, 1, 1)), hold=3)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="hold must be an integer >= 1"):
+            ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=bad)
+
+
 def test_ties_go_to_the_lowest_action_index():
     model = ScriptedModel(4, lambda seq, _: np.array([0.3, 0.7, 0.7, 0.7])[seq[:, 0]])
     assert ValueGreedyPolicy(model, _identity_value, _IDENTITY)(np.zeros(1)) == 1
