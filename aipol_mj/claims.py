@@ -66,7 +66,7 @@ def _friction(rows: Rows) -> list[Claim]:
         )
     ]
 
-    def compare(low: float, high: float, label: str, paper: str, aipol_wins: bool) -> None:
+    def compare(low: float, high: float, label: str, paper: str) -> None:
         chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
         pairs = [
             (f, by[f, "model_based"], by[f, "sarsa"])
@@ -78,18 +78,19 @@ def _friction(rows: Rows) -> list[Claim]:
         ]
         if not pairs:
             return
-        wins = sum((a["steps_mean"] < s["steps_mean"]) == aipol_wins for _, a, s in pairs)
+        aipol = sum(a["steps_mean"] < s["steps_mean"] for _, a, s in pairs)
+        sarsa = sum(a["steps_mean"] > s["steps_mean"] for _, a, s in pairs)
         detail = ", ".join(
             f"{f:g}: {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in pairs
         )
-        who = "AIPoL (known model)" if aipol_wins else "SARSA"
         claims.append(
             Claim(
                 name,
                 label,
                 paper,
-                f"{who} takes fewer steps at {wins} of {len(pairs)} frictions "
-                f"(AIPoL vs SARSA mean steps, {detail})",
+                f"fewer mean steps for AIPoL (known model) at {aipol}, for SARSA at {sarsa}, "
+                f"equal at {len(pairs) - aipol - sarsa} of {len(pairs)} frictions "
+                f"(AIPoL vs SARSA: {detail})",
             )
         )
 
@@ -98,14 +99,12 @@ def _friction(rows: Rows) -> list[Claim]:
         0.02,
         "moderate friction ].01, .02]: AIPoL outperforms SARSA",
         "significantly better (Fig. 1)",
-        aipol_wins=True,
     )
     compare(
         0.0,
         0.005,
         "low friction: SARSA outperforms AIPoL (quasi-reversible dynamics)",
         "AIPoL dominated by SARSA (Fig. 1)",
-        aipol_wins=False,
     )
     reached = [
         f for f in frictions if any(by.get((f, m)) and by[f, m]["successes"] for m in ex.METHODS)

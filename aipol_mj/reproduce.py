@@ -191,17 +191,21 @@ def reproduce(
             )
             report.claims.extend(claims_of(experiment.name, tables[experiment.name]))
         stored = _stored(store, built)
+    results = out / "results.md"
+    report.files.append(results)
+    workers_used = report.sweep.workers or workers
+
+    def write_results() -> None:
+        report.seconds = time.perf_counter() - begin
+        results.write_text(results_markdown(report, built, stored, quick, backend, workers_used))
+
+    write_results()  # before the videos, so that a failed video loses no table
     if videos:
         try:
             report.videos = record_videos(out)
         except (RuntimeError, ValueError, OSError) as error:  # no OpenGL, no ffmpeg
             report.warnings.append(f"videos not recorded: {error}")
-    report.seconds = time.perf_counter() - begin
-    results = out / "results.md"
-    results.write_text(
-        results_markdown(report, built, stored, quick, backend, report.sweep.workers or workers)
-    )
-    report.files.append(results)
+        write_results()
     return report
 
 
@@ -375,7 +379,7 @@ def run_from_args(
     videos: bool | None = None,
 ) -> int:
     """Runs `reproduce` from parsed `add_arguments` options; prints what it wrote."""
-    if experiments is None and getattr(args, "experiments", None):
+    if experiments is None and getattr(args, "experiments", None) is not None:
         experiments = [name.strip() for name in args.experiments.split(",") if name.strip()]
         experiments = check_experiments(experiments)
     if videos is None:

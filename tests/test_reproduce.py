@@ -163,9 +163,11 @@ def test_claims_compare_methods():
     ]
     claims = {c.claim.split(":")[0]: c.measured for c in claims_of(experiments.FRICTION, rows)}
     assert claims["moderate friction ].01, .02]"].startswith(
-        "AIPoL (known model) takes fewer steps at 1 of 2 frictions"
+        "fewer mean steps for AIPoL (known model) at 1, for SARSA at 0, equal at 1 of 2 frictions"
     )
-    assert claims["low friction"].startswith("SARSA takes fewer steps at 1 of 1 frictions")
+    assert claims["low friction"].startswith(
+        "fewer mean steps for AIPoL (known model) at 0, for SARSA at 1, equal at 0 of 1 frictions"
+    )
     assert claims["high friction"] == "goal reached by some method up to friction 0.015"
 
 
