@@ -75,7 +75,7 @@ def render_frame(
 
 def _is_gl_error(error: Exception) -> bool:
     text = f"{type(error).__name__} {error}".lower()
-    return any(word in text for word in ("opengl", "egl", "glfw", "osmesa", "context"))
+    return any(word in text for word in ("opengl", "egl", "glfw", "osmesa"))
 
 
 def render_episode(
