@@ -52,6 +52,7 @@ from aipol_mj.model import TransitionModel
 from aipol_mj.policies import KernelScorer, QGreedyPolicy, ValueGreedyPolicy
 from aipol_mj.pseudo_q import action_features, q_constraints, q_rows, triplets
 from aipol_mj.ranking import RankSVM
+from aipol_mj.suite.common import flatten_observation
 
 
 class AIPoL:
@@ -259,7 +260,7 @@ class AIPoL:
         physics, which must show ``observation`` (a ValueError says otherwise).
         """
         self._check_fitted()
-        observation = _flat(observation)
+        observation = flatten_observation(observation)
         if self.config.model_free:
             return self._q_policy(observation)
         if state is not None:
@@ -353,7 +354,3 @@ class AIPoL:
         return agent.bind(env)
 
 
-def _flat(observation: Mapping[str, np.ndarray] | np.ndarray) -> np.ndarray:
-    if isinstance(observation, Mapping):
-        return np.concatenate([np.ravel(v) for v in observation.values()]).astype(float)
-    return np.asarray(observation, dtype=float).ravel()

@@ -17,6 +17,7 @@ from dm_control.rl import control
 
 from aipol_mj.config import CONTROLLERS
 from aipol_mj.model import TransitionModel
+from aipol_mj.suite.common import flatten_observation
 
 _INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
@@ -90,7 +91,7 @@ def flat_observation(env: control.Environment) -> np.ndarray:
     task, physics = env.task, env.physics
     if hasattr(task, "flat_observation"):
         return np.array(task.flat_observation(physics), dtype=float)
-    return np.concatenate([np.ravel(v) for v in task.get_observation(physics).values()])
+    return flatten_observation(task.get_observation(physics))
 
 
 def _integration_state(env: control.Environment) -> np.ndarray:

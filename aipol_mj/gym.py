@@ -33,6 +33,7 @@ import numpy as np
 from gymnasium import spaces
 
 from aipol_mj import suite
+from aipol_mj.suite.common import flatten_observation
 
 ENV_IDS = {
     "aipol_mj/MountainCar-v0": ("mountain_car", "climb"),
@@ -88,10 +89,6 @@ class SuiteEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
         self.action_space = spaces.Discrete(len(self.task.actions))
 
-    @staticmethod
-    def _flat(observation) -> np.ndarray:
-        return np.concatenate([np.ravel(v) for v in observation.values()]).astype(np.float64)
-
     @property
     def dm_env(self):
         """The underlying ``dm_control.rl.control.Environment``."""
@@ -103,7 +100,7 @@ class SuiteEnv(gymnasium.Env):
             # The task draws its start (and its noise) from its own RandomState.
             self.task.random.seed(int(self.np_random.integers(2**31 - 1)))
         time_step = self._env.reset()
-        return self._flat(time_step.observation), self._info()
+        return flatten_observation(time_step.observation), self._info()
 
     def step(self, action):
         if not self.action_space.contains(action):
@@ -114,7 +111,7 @@ class SuiteEnv(gymnasium.Env):
         terminated = bool(time_step.last() and time_step.discount == 0.0)
         truncated = bool(time_step.last() and not terminated)
         return (
-            self._flat(time_step.observation),
+            flatten_observation(time_step.observation),
             float(time_step.reward),
             terminated,
             truncated,

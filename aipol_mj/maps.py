@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from aipol_mj.baselines.sarsa import SarsaConfig, SarsaLambda, flat_observation
+from aipol_mj.baselines.sarsa import SarsaConfig, SarsaLambda
+from aipol_mj.suite.common import flatten_observation
 from aipol_mj.sweep import Experiment, RunRecord
 
 NAME = "mountain_car_maps"
@@ -70,10 +71,10 @@ def run_maps(config: dict, seed: int) -> dict[str, Any]:
 
     seed_task(env, seed)
     time_step = env.reset()
-    trajectory = [flat_observation(time_step.observation).tolist()]
+    trajectory = [flatten_observation(time_step.observation).tolist()]
     while not time_step.last():
         time_step = env.step(free.actions_[free.act(time_step.observation)])
-        trajectory.append(flat_observation(time_step.observation).tolist())
+        trajectory.append(flatten_observation(time_step.observation).tolist())
     reached = bool(env.task.goal_reached(np.array(trajectory[-1])))
     return {
         "positions": positions.tolist(),

@@ -28,6 +28,7 @@ import numpy as np
 from dm_control.rl import control
 
 from aipol_mj.baselines.tile_coding import TileCoder
+from aipol_mj.suite.common import flatten_observation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,13 +73,6 @@ class SarsaConfig:
             )
             values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
             raise ValueError(f"Invalid SarsaConfig ({values}); valid: {valid}.")
-
-
-def flat_observation(observation: Mapping[str, np.ndarray] | np.ndarray) -> np.ndarray:
-    """The flat observation vector of a dm_control observation dict (entries in key order)."""
-    if isinstance(observation, Mapping):
-        return np.concatenate([np.ravel(value) for value in observation.values()]).astype(float)
-    return np.asarray(observation, dtype=float)
 
 
 class SarsaLambda:
@@ -142,7 +136,7 @@ class SarsaLambda:
                 tiles, action = next_tiles, next_action
                 q = self.weights_[:, tiles].sum(axis=1)
             steps.append(n_steps)
-            obs = flat_observation(time_step.observation)
+            obs = flatten_observation(time_step.observation)
             reached.append(bool(task.goal_reached(obs)))
         self.steps_per_episode_ = np.asarray(steps, dtype=int)
         self.reached_goal_ = np.asarray(reached, dtype=bool)
@@ -150,7 +144,7 @@ class SarsaLambda:
         return self
 
     def _tiles(self, observation) -> np.ndarray:
-        return self.coder_.active_tiles(flat_observation(observation)[self.feature_columns_])
+        return self.coder_.active_tiles(flatten_observation(observation)[self.feature_columns_])
 
     def _choose(self, q: np.ndarray) -> int:
         if self.config.epsilon > 0 and self._rng.random() < self.config.epsilon:
@@ -178,7 +172,7 @@ class SarsaLambda:
 
     def act(self, observation: Mapping[str, np.ndarray] | np.ndarray) -> int:
         """The greedy action index for one observation (dict or flat), first best on ties."""
-        return int(self.greedy_actions(flat_observation(observation)))
+        return int(self.greedy_actions(flatten_observation(observation)))
 
     def bind(self, env: control.Environment) -> SarsaLambda:
         """Acts in ``env`` from now on (`act_now`); `fit` binds the env it learned on."""

@@ -45,6 +45,13 @@ def assets() -> dict[str, bytes]:
     return {name: (root / name).read_bytes() for name in _COMMON_INCLUDES}
 
 
+def flatten_observation(observation: Mapping[str, np.ndarray] | np.ndarray) -> np.ndarray:
+    """The flat float vector of a dm_control observation (entries in key order), or of a vector."""
+    if isinstance(observation, Mapping):
+        return np.concatenate([np.ravel(value) for value in observation.values()]).astype(float)
+    return np.asarray(observation, dtype=float).ravel()
+
+
 def validate_choice(kind: str, value: str, valid: Sequence[str]) -> str:
     """Returns ``value`` if it is one of ``valid``, else raises a ValueError naming them."""
     if value not in valid:
