@@ -24,6 +24,7 @@ from mujoco import rollout
 
 from aipol_mj.suite.common import SensorObservation, flatten_observation
 from aipol_mj.suite.environment import INTEGRATION_STATE, integration_state, n_sub_steps
+from aipol_mj.suite.protocol import check_task, noise_dim
 
 _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 _WARMSTART = int(mujoco.mjtState.mjSTATE_WARMSTART)
@@ -126,20 +127,15 @@ class TransitionModel:
 
     def __init__(self, env: control.Environment, nthread: int | None = None) -> None:
         task = env.task
-        for attribute in ("actions", "control", "goal_reached", "failed"):
-            if not hasattr(task, attribute):
-                raise ValueError(
-                    f"Task {type(task).__name__} has no {attribute!r}; TransitionModel needs a "
-                    "task with a discrete action set (aipol_mj.suite, or wrap the task in "
-                    "aipol_mj.suite.dm_control_tasks.AIPoLTask)."
-                )
+        check_task(task, ("actions", "control", "goal_reached", "failed"))
+        self._noise_dim = noise_dim(task)
         self.env = env
         self.task = task
         self._physics = env.physics
         self._model = env.physics.model.ptr
         self._data = env.physics.data.ptr
         self.n_sub_steps = n_sub_steps(env)
-        if hasattr(task, "sensor_observation"):
+        if getattr(task, "sensor_observation", None) is not None:  # optional, protocol.OPTIONAL
             self.observation_map = task.sensor_observation(env.physics)
         else:
             self.observation_map = StateObservation(env)
@@ -258,7 +254,7 @@ class TransitionModel:
         return Branches(self, ctrl, horizon, final_only)
 
     def _check_noise(self, noise: np.ndarray | None, batch: int, horizon: int) -> np.ndarray | None:
-        noise_dim = getattr(self.task, "noise_dim", 0)
+        noise_dim = self._noise_dim
         if noise is None:
             return np.zeros((batch, horizon, noise_dim)) if noise_dim else None
         if not noise_dim:

@@ -4,19 +4,26 @@ import dataclasses
 
 import pytest
 
-from aipol_mj.aipol.config import DEVIATIONS, TABLE_1, AIPoLConfig
+from aipol_mj.aipol.config import DEVIATIONS, Q_FIELDS, TABLE_1, AIPoLConfig
 
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))
 def test_defaults_are_table_1_except_the_documented_deviations(domain):
-    config = AIPoLConfig.for_domain(domain)
-    paper = AIPoLConfig.for_domain(domain, paper=True)
-    for name, value in TABLE_1[domain].items():
-        assert getattr(paper, name) == value
-        if name not in DEVIATIONS[domain]:
-            assert getattr(config, name) == value, name
-    names = [f.name for f in dataclasses.fields(config)]
-    differing = {name for name in names if getattr(config, name) != getattr(paper, name)}
+    # Each kind of agent holds the fields it reads (Q's are model-free only), so each field is
+    # compared in the kind that reads it.
+    differing = set()
+    for model_free in (False, True):
+        config = AIPoLConfig.for_domain(domain, model_free=model_free)
+        paper = AIPoLConfig.for_domain(domain, paper=True, model_free=model_free)
+        every = {f.name for f in dataclasses.fields(config)}
+        read = set(Q_FIELDS) if model_free else every - set(Q_FIELDS)
+        for name, value in TABLE_1[domain].items():
+            if name in read:
+                assert getattr(paper, name) == value
+                if name not in DEVIATIONS[domain]:
+                    assert getattr(config, name) == value, name
+        names = [f.name for f in dataclasses.fields(config) if f.name in read]
+        differing |= {name for name in names if getattr(config, name) != getattr(paper, name)}
     assert differing == set(DEVIATIONS[domain])
 
 

@@ -19,6 +19,8 @@ Q-value, and the policy is greedy on Q (pi_Q, Alg. 2)::
 ``agent.policy`` is a dm_control policy (``dm_control.viewer.launch(env, agent.policy)``),
 ``agent.act(observation)`` returns an action index for gymnasium loops, and
 ``agent.save(path)`` / ``AIPoL.load(path)`` keep a fitted agent in an ``.npz`` file.
+The ranker (``config.ranker``) and the planner (``config.planner``) are chosen by name from
+``aipol_mj.ranking.RANKERS`` and ``aipol_mj.aipol.planners.PLANNERS``.
 
 The model-based agent plans from the physics of the env it is bound to (the env it was
 fitted on, or ``agent.bind(env)``), so it must act in that env; the model-free agent needs
@@ -28,6 +30,8 @@ only observations.
 from __future__ import annotations
 
 import contextlib
+import numbers
+import os
 import time
 import warnings
 from collections.abc import Iterator, Mapping
@@ -41,20 +45,55 @@ from threadpoolctl import threadpool_limits
 from aipol_mj.aipol import persistence
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.counterdemo import (
-    CounterDemonstration,
     cd_ranks,
+    cds_from_arrays,
+    cds_to_arrays,
     counter_demonstrations,
     observation_symmetry,
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.policies import QGreedyPolicy, ValueGreedyPolicy, noise_draws
+from aipol_mj.aipol.planners import Planner, PlanningProblem, planner_entry
+from aipol_mj.aipol.policies import QGreedyPolicy, noise_draws
 from aipol_mj.aipol.pseudo_q import action_features, q_constraints, q_rows, triplets
 from aipol_mj.aipol.traces import random_trajectories
 from aipol_mj.model import TransitionModel, model_for
-from aipol_mj.ranking import KernelScorer, RankSVM
+from aipol_mj.ranking import Ranker, Scorer, ranker_class, ranker_name
+from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 from aipol_mj.suite.environment import flat_observation, neutral_action, task_actions
+
+#: Fitted arrays saved as they are: file name -> attribute (None where absent).
+_ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_"}
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
+    return int(seed)
+
+
+def _memory_estimate(config: AIPoLConfig, env: control.Environment) -> int:
+    """Bytes the largest arrays of `fit` and of the planner take, roughly (float64)."""
+    obs_dim = len(flat_observation(env))
+    n_actions = len(env.task.actions)
+    rows = config.n_cds * config.cd_length * (2 if config.cd_mirror else 1) * obs_dim
+    if config.model_free:
+        rows += 3 * config.q_transitions * obs_dim
+    else:
+        horizon = planner_entry(config.planner).horizon(
+            planner_entry(config.planner).parameters(config))
+        noise = config.noise_samples * horizon * protocol.noise_dim(env.task)
+        # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
+        rows += noise * (1 + n_actions ** config.lookahead)
+    return 8 * rows
+
+
+def _memory_limit() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not POSIX: assume 64 GiB
+        return 64 << 30
 
 
 class AIPoL:
@@ -64,8 +103,8 @@ class AIPoL:
       config: Hyper-parameters; `AIPoLConfig.for_domain` gives a suite domain's.
 
     Attributes after `fit`:
-      u_: The RankSVM of the pseudo-value U, on `features_`.
-      q_: The RankSVM of the pseudo Q-value (model-free only), on (state, action) rows.
+      u_: The ranker of the pseudo-value U (``config.ranker``), on `features_`.
+      q_: The ranker of the pseudo Q-value (model-free only), on (state, action) rows.
       features_: The observation-to-feature map (`StateFeatures`).
       counter_demonstrations_: The CDs U was fitted on.
       q_constraints_available_: Constraints that passed Eq. 12-13 (model-free only).
@@ -76,7 +115,7 @@ class AIPoL:
         self.config = config if config is not None else AIPoLConfig()
         self._env: control.Environment | None = None
         self._model: TransitionModel | None = None
-        self._planner: ValueGreedyPolicy | None = None
+        self._planner: Planner | None = None
 
     @classmethod
     def for_domain(cls, domain: str, model_free: bool = False, **overrides: Any) -> AIPoL:
@@ -88,10 +127,22 @@ class AIPoL:
     def fit(self, env: control.Environment, seed: int = 0) -> AIPoL:
         """Learns U (and Q if model-free) on ``env``; ``seed`` decides everything random.
 
-        Generates the CDs, fits U on them (Alg. 1), and either binds the greedy policy to
+        Generates the CDs, fits U on them (Alg. 1), and either binds the planner to
         ``env``'s transition model or, model-free, collects random-controller traces, builds
         Q's constraints and fits Q (Alg. 2). Resets ``env`` several times; returns self.
+        Refuses, before any work, a task that lacks the task protocol
+        (`aipol_mj.suite.protocol`), a bad seed, and a config whose memory is absurd.
         """
+        seed = _check_seed(seed)
+        env = getattr(env, "dm_env", env)
+        protocol.check_task(env.task)
+        needed, limit = _memory_estimate(self.config, env), _memory_limit()
+        if needed > limit:
+            raise ValueError(
+                f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
+                f"{limit / 2**30:.3g} GiB; lower noise_samples, n_cds, cd_length or "
+                "q_transitions."
+            )
         # The kernel matrices here are at most a few hundred rows: one BLAS thread is as fast
         # as several on an idle machine and many times faster on a busy one.
         with threadpool_limits(limits=1):
@@ -119,9 +170,9 @@ class AIPoL:
             with self._timed("q"):
                 self._fit_q(env, trace_seed, q_seed)
         else:
-            self.noise_ = noise_draws(
-                env, cfg.noise_samples, cfg.lookahead * cfg.hold + cfg.tail, noise_seed
-            )
+            entry = planner_entry(cfg.planner)
+            horizon = entry.horizon(entry.parameters(cfg))
+            self.noise_ = noise_draws(env, cfg.noise_samples, horizon, noise_seed)
         self.fit_seconds_["total"] = time.perf_counter() - started
 
         self.task_signature_ = persistence.task_signature(env)
@@ -135,8 +186,20 @@ class AIPoL:
         yield
         self.fit_seconds_[stage] = time.perf_counter() - started
 
+    def _ranker(self, part: str, seed: int) -> Ranker:
+        """An unfitted ranker of U (``part`` 'u') or Q ('q') with the config's parameters."""
+        cfg = self.config
+        return ranker_class(cfg.ranker)(
+            C=getattr(cfg, f"{part}_C"), gamma=getattr(cfg, f"{part}_gamma"),
+            kernel=ranker_kernel(getattr(cfg, f"{part}_features")), random_state=seed,
+        )
+
+    def _mapped(self, part: str, rows: np.ndarray) -> np.ndarray:
+        mapping = feature_map(getattr(self.config, f"{part}_features"), rows.shape[1])
+        return rows if mapping is None else mapping(rows)
+
     def _fit_u(self, env: control.Environment, u_seed: int) -> None:
-        """U by RankSVM on the CD states, ranked by Eq. 3 (Alg. 1; Eq. 4)."""
+        """U by the ranker on the CD states, ranked by Eq. 3 (Alg. 1; Eq. 4)."""
         cfg = self.config
         demonstrations = [cd.observations for cd in self.counter_demonstrations_]
         if cfg.cd_mirror:  # each CD again, mirrored by the task's symmetry
@@ -145,33 +208,29 @@ class AIPoL:
         observations = np.concatenate(demonstrations)
         self.features_ = StateFeatures.for_task(env.task, observations, cfg.feature_units)
         ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
-        rows = self.features_(observations)
-        mapping = feature_map(cfg.u_features, self.features_.dim)
-        self.u_ = RankSVM(
-            C=cfg.u_C, gamma=cfg.u_gamma, kernel=ranker_kernel(cfg.u_features),
-            random_state=u_seed,
-        ).fit(rows if mapping is None else mapping(rows), ranks, groups)
+        rows = self._mapped("u", self.features_(observations))
+        self.u_ = self._ranker("u", u_seed).fit(rows, ranks, groups)
 
     def _fit_q(self, env: control.Environment, trace_seed: int, q_seed: int) -> None:
-        """Q from random-controller traces: Eq. 9-13 constraints, then RankSVM (Alg. 2)."""
+        """Q from random-controller traces: Eq. 9-13 constraints, then the ranker (Alg. 2)."""
         cfg = self.config
         try:
             model = model_for(env)
         except ValueError:  # a task without the suite's model surface: step the env itself
             model = None
-        # With a tail, each trace is q_horizon random actions then the tail's neutral ones,
-        # and Eq. 13 reads U at its end.
-        period = cfg.q_horizon + cfg.tail
+        # With q_tail, each trace is q_horizon random actions then q_tail neutral ones, and
+        # Eq. 13 reads U at its end.
+        period = cfg.q_horizon + cfg.q_tail
         episodes = random_trajectories(
             env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, trace_seed, model,
-            decide=cfg.q_horizon, coast=cfg.tail,
+            decide=cfg.q_horizon, coast=cfg.q_tail,
         )
         if model is not None:
             model.close()
-        traces = triplets(episodes, period, env.task, stride=period if cfg.tail else 1)
-        u = self._u_value()
+        traces = triplets(episodes, period, env.task, stride=period if cfg.q_tail else 1)
         constraints = q_constraints(
-            traces, u, self.features_, cfg.eta, cfg.q_constraints, np.random.default_rng(q_seed)
+            traces, self._value("u"), self.features_, cfg.eta, cfg.q_constraints,
+            np.random.default_rng(q_seed),
         )
         if not len(constraints.pairs):
             raise ValueError(
@@ -189,60 +248,48 @@ class AIPoL:
         rows = q_rows(
             self.features_, constraints.observations, constraints.actions, self.action_features_
         )
-        mapping = feature_map(cfg.q_features, rows.shape[1])
-        self.q_ = RankSVM(
-            C=cfg.q_C, gamma=cfg.q_gamma, kernel=ranker_kernel(cfg.q_features),
-            random_state=q_seed,
-        ).fit_pairs(rows if mapping is None else mapping(rows), constraints.pairs)
+        self.q_ = self._ranker("q", q_seed).fit_pairs(self._mapped("q", rows), constraints.pairs)
 
-    def _u_value(self):
-        """U on feature rows: the fitted ranker after the config's feature map."""
-        mapping = feature_map(self.config.u_features, self.features_.dim)
-        scorer = KernelScorer(self.u_)
-        return scorer if mapping is None else MappedScorer(mapping, scorer)
-
-    def _q_value(self):
-        """Q on (state, action) rows: the fitted ranker after the config's feature map."""
-        dim = self.features_.dim + self.action_features_.shape[1]
-        mapping = feature_map(self.config.q_features, dim)
-        scorer = KernelScorer(self.q_)
+    def _value(self, part: str) -> Scorer:
+        """U (``part`` 'u', on state rows) or Q ('q', on (state, action) rows): the fitted
+        ranker's scorer after the config's feature map."""
+        dim = self.features_.dim + (self.action_features_.shape[1] if part == "q" else 0)
+        mapping = feature_map(getattr(self.config, f"{part}_features"), dim)
+        scorer = getattr(self, f"{part}_").scorer()
         return scorer if mapping is None else MappedScorer(mapping, scorer)
 
     def _build_policy(self) -> None:
-        self._u_scorer = self._u_value()
+        self._u_scorer = self._value("u")
         if self.config.model_free:
-            self._q_policy = QGreedyPolicy(
-                self._q_value(), self.features_, self.action_features_
-            )
+            self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
 
     # Acting --------------------------------------------------------------------------------
 
     def bind(self, env: control.Environment) -> AIPoL:
         """Acts in ``env`` from now on (a dm_control env, or a gymnasium ``SuiteEnv``).
 
-        The model-based policy plans through ``env``'s transition model. Raises a
-        ValueError if ``env`` is not the task the agent was fitted for.
+        The model-based policy plans through ``env``'s transition model, with the planner
+        ``config.planner`` (`aipol_mj.aipol.planners`). Raises a ValueError if ``env`` is not
+        the task the agent was fitted for.
         """
         self._check_fitted()
         env = getattr(env, "dm_env", env)
+        protocol.check_task(env.task)
         persistence.check_compatible(self.task_signature_, persistence.task_signature(env))
         self._env = env
         if not self.config.model_free:
             if self._model is not None:
                 self._model.close()
             self._model = model_for(env, nthread=1)
-            cfg = self.config
-            self._planner = ValueGreedyPolicy(
-                self._model,
-                self._u_scorer,
-                self.features_,
-                cfg.lookahead,
-                self.noise_,
-                hold=cfg.hold,
-                tail=cfg.tail,
-                tail_action=neutral_action(self.actions_) if cfg.tail else None,
-                tail_top=cfg.tail_top,
-            )
+            entry = planner_entry(self.config.planner)
+            try:
+                neutral = neutral_action(self.actions_)
+            except ValueError:  # no all-zero action
+                neutral = None
+            self._planner = entry.build(PlanningProblem(
+                self._model, self._u_scorer, self.features_, self.actions_, neutral,
+                self.noise_, entry.parameters(self.config),
+            ))
         return self
 
     def set_pseudo_value(self, value) -> AIPoL:
@@ -346,33 +393,27 @@ class AIPoL:
 
     # Persistence ---------------------------------------------------------------------------
 
+    def _fitted_arrays(self) -> dict[str, np.ndarray]:
+        """Every fitted array, by its name in the file: `_ARRAYS`, then the parts' own."""
+        arrays = {name: getattr(self, attribute) for name, attribute in _ARRAYS.items()}
+        parts = {"feature": self.features_.to_arrays(),
+                 "cd": cds_to_arrays(self.counter_demonstrations_)}
+        arrays.update({f"{part}_{k}": v for part, named in parts.items() for k, v in named.items()})
+        return {name: value for name, value in arrays.items() if value is not None}
+
     def save(self, path: str | Path) -> Path:
         """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path."""
         self._check_fitted()
-        arrays = {
-            "actions": self.actions_,
-            "action_features": self.action_features_,
-            "feature_columns": self.features_.columns,
-            "feature_low": self.features_.low,
-            "feature_high": self.features_.high,
-            "feature_angles": self.features_.angles,
-            "cd_observations": np.concatenate(
-                [cd.observations for cd in self.counter_demonstrations_]
-            ),
-            "cd_lengths": np.array([len(cd) for cd in self.counter_demonstrations_]),
-        }
-        if self.noise_ is not None:
-            arrays["noise"] = self.noise_
-        rankers = {"u": self.u_}
-        if self.config.model_free:
-            rankers["q"] = self.q_
+        rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
+                   if hasattr(self, f"{part}_")}
         metadata = {
             "config": self.config.to_dict(),
             "task": self.task_signature_,
             "fit_seconds": self.fit_seconds_,
             "q_constraints_available": getattr(self, "q_constraints_available_", None),
         }
-        return persistence.write(path, metadata, arrays, rankers)
+        names = {part: ranker_name(ranker) for part, ranker in rankers.items()}
+        return persistence.write(path, metadata, self._fitted_arrays(), rankers, names)
 
     @classmethod
     def load(cls, path: str | Path, env: control.Environment | None = None) -> AIPoL:
@@ -380,29 +421,26 @@ class AIPoL:
 
         Without ``env``, a suite task's env is built with ``aipol_mj.suite.load`` (default
         task arguments). Raises a ValueError for a file that is not a readable AIPoL file
-        (truncated, altered) or that was made for another task than ``env``'s.
+        (truncated, altered, inconsistent) or that was made for another task than ``env``'s.
         """
         metadata, arrays, rankers = persistence.read(path)
-        agent = cls(AIPoLConfig.from_dict(metadata["config"]))
+        agent = cls(persistence.checked(path, AIPoLConfig.from_dict, metadata["config"]))
         agent.task_signature_ = metadata["task"]
         agent.fit_seconds_ = metadata["fit_seconds"]
         if metadata["q_constraints_available"] is not None:
             agent.q_constraints_available_ = int(metadata["q_constraints_available"])
-        agent.actions_ = arrays["actions"]
-        agent.action_features_ = arrays["action_features"]
-        agent.features_ = StateFeatures(
-            arrays["feature_columns"],
-            arrays["feature_low"],
-            arrays["feature_high"],
-            arrays.get("feature_angles"),
-            scaled=agent.config.feature_units == "scaled",
+        for name, attribute in _ARRAYS.items():
+            setattr(agent, attribute, arrays.get(name))
+        parts = {part: {k[len(part) + 1:]: v for k, v in arrays.items()
+                        if k.startswith(f"{part}_")} for part in ("feature", "cd")}
+        obs_dim = sum(size for _, size in agent.task_signature_["observation_layout"])
+        agent.features_ = persistence.checked(
+            path, StateFeatures.from_arrays, parts["feature"], obs_dim,
+            agent.config.feature_units == "scaled",
         )
-        agent.noise_ = arrays.get("noise")
-        lengths = arrays["cd_lengths"]
-        agent.counter_demonstrations_ = [
-            CounterDemonstration(obs, np.empty((len(obs), 0)), np.empty(0, np.intp), False)
-            for obs in np.split(arrays["cd_observations"], np.cumsum(lengths)[:-1])
-        ]
+        agent.counter_demonstrations_ = persistence.checked(
+            path, cds_from_arrays, parts["cd"], obs_dim
+        )
         agent.u_ = rankers["u"]
         if agent.config.model_free:
             agent.q_ = rankers["q"]
@@ -410,5 +448,3 @@ class AIPoL:
         if env is None:
             env = persistence.load_env(agent.task_signature_, path)
         return agent.bind(env)
-
-

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol.config import CONTROLLERS
+from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import (
     check_start,
     flat_observation,
@@ -26,6 +26,9 @@ from aipol_mj.suite.environment import (
     task_actions,
 )
 from aipol_mj.validation import validate_choice
+
+#: The trivial controllers a CD follows (``AIPoLConfig.cd_controller``).
+CONTROLLERS = ("neutral", "random")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +52,34 @@ class CounterDemonstration:
 
     def __len__(self) -> int:
         return len(self.observations)
+
+
+def cds_to_arrays(cds: Sequence[CounterDemonstration]) -> dict[str, np.ndarray]:
+    """The observations of ``cds`` as two arrays (an agent file's ``cd_*``)."""
+    return {"observations": np.concatenate([cd.observations for cd in cds]),
+            "lengths": np.array([len(cd) for cd in cds])}
+
+
+def cds_from_arrays(arrays: dict[str, np.ndarray], obs_dim: int) -> list[CounterDemonstration]:
+    """Inverse of `cds_to_arrays` (observations only); a ValueError naming the bad array."""
+    for name in ("observations", "lengths"):
+        if name not in arrays:
+            raise ValueError(f"no 'cd_{name}' array")
+    observations, lengths = arrays["observations"], arrays["lengths"]
+    if lengths.dtype.kind not in "iu" or lengths.ndim != 1 or not lengths.size or (
+        lengths.min() < 1
+    ):
+        raise ValueError("'cd_lengths' must be positive integer counter-demonstration lengths")
+    if observations.dtype.kind not in "biuf" or observations.ndim != 2 or (
+        observations.shape[1] != obs_dim
+    ):
+        raise ValueError(f"'cd_observations' must be rows of {obs_dim} numbers")
+    if lengths.sum() != observations.shape[0]:
+        raise ValueError("'cd_lengths' do not add up to the rows of 'cd_observations'")
+    return [
+        CounterDemonstration(obs, np.empty((len(obs), 0)), np.empty(0, np.intp), False)
+        for obs in np.split(observations, np.cumsum(lengths)[:-1])
+    ]
 
 
 def run_controller(
@@ -150,8 +181,7 @@ def observation_symmetry(task) -> np.ndarray:
     A task declares a symmetry when negating some observation entries maps every trajectory to
     another possible one (the bicycle's left-right mirror); a ValueError for a task without.
     """
-    declared = getattr(task, "observation_symmetry", None)
-    signs = declared() if callable(declared) else None
+    signs = protocol.observation_symmetry(task)
     if signs is None:
         raise ValueError(
             f"Task {type(task).__name__} declares no state symmetry "

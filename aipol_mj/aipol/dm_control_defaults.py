@@ -1,32 +1,18 @@
 """AIPoL's defaults on dm_control's own tasks (``aipol_mj.suite.load('dm_control/...')``).
 
-Read by ``AIPoLConfig.for_domain(domain, task=task)``. The paper has no values for these
-tasks; each recipe is the one measured best in a screen of 1-3 runs per variant, confirmed
-over 10 runs by ``agents/dm_control_tasks.py`` (figures in the README):
-
-- CDs from the target start (the goal state, slightly perturbed), each added mirrored by the
-  task's left-right symmetry, and a quadratic U (a linear RankSVM on the centred features and
-  their products), as on the bicycle: near an unstable equilibrium U is an LQR-like form.
-- Two-step look-ahead with each action held 2 steps, then 30 steps of the neutral action
-  (the tail, against the latency of a push on the pole) on the best continuation of each
-  first action (tail_top 1).
-- Cart-pole balance: random-controller CDs of 120 states (the pole falls within about 1 s);
-  screened, 2-3 runs each, return: neutral CDs 864, hold 3 887, 40 CDs 927, C = 100 853;
-  the action set {-0.3, 0, 0.3} (in the task's recipe) against {-1, 0, 1}: 995 against 943,
-  since dm_control's reward pays a fifth less for a full push.
-- Pendulum swing-up: neutral CDs of 300 states (the damped pole swings down and settles):
-  925-928 over 3 runs; the same planner with a constant U: 0.
-- Cart-pole swing-up: the quadratic U fails (22 with neutral CDs, about 0 with random ones:
-  the undamped pole keeps its energy along a neutral CD, so the CD's order says little about
-  the swing); a Gaussian-kernel U does better, 1 run each: 1/sigma^2 = 10: 319, 30: 448,
-  100: 4; C = 10: 103, C = 0.1: 204; tails of 15 and 60: 247 and 225.
-- Acrobot swing-up: the pendulum's recipe, 12 over 2 runs.
+Read by ``AIPoLConfig.for_domain(domain, task=task)``, keyed as the tasks' recipes
+(``aipol_mj.suite.dm_control_tasks.RECIPES``). The paper has no values for these tasks; each
+recipe is the one measured best in a screen, confirmed over 10 runs by
+``agents/dm_control_tasks.py``. The screen and its figures: ``docs/dm_control.md``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+# Near an unstable equilibrium: mirrored CDs from the target and a quadratic (LQR-like) U;
+# a 2-step look-ahead, each action held 2 steps, then a 30-step neutral tail on the best
+# continuation of each first action.
 _NEAR_EQUILIBRIUM: dict[str, Any] = dict(
     cd_start="target",
     cd_mirror=True,
@@ -38,19 +24,19 @@ _NEAR_EQUILIBRIUM: dict[str, Any] = dict(
     tail_top=1,
 )
 
-#: ("dm_control/<domain>", task) -> AIPoLConfig fields.
+#: (domain, task) of dm_control, as ``RECIPES`` keys them -> AIPoLConfig fields.
 DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
-    ("dm_control/cartpole", "balance"): dict(
+    ("cartpole", "balance"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random"
     ),
-    ("dm_control/cartpole", "swingup"): dict(
+    ("cartpole", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral",
         u_features="rbf", u_gamma=30.0,
     ),
-    ("dm_control/pendulum", "swingup"): dict(
+    ("pendulum", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
-    ("dm_control/acrobot", "swingup"): dict(
+    ("acrobot", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
 }

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
-from aipol_mj.aipol.config import FEATURE_UNITS
+from aipol_mj.suite import protocol
+
+#: The units of the kernels' features (``AIPoLConfig.feature_units``).
+FEATURE_UNITS = ("scaled", "paper")
 
 
 class StateFeatures:
@@ -79,8 +84,7 @@ class StateFeatures:
             raise ValueError(
                 f"Unknown feature units {units!r}; valid: {', '.join(map(repr, FEATURE_UNITS))}."
             )
-        bounds = getattr(task, "observation_bounds", None)
-        bounds = bounds() if callable(bounds) else None
+        bounds = protocol.observation_bounds(task)
         if bounds is not None:
             low, high = bounds
         elif observations is not None:
@@ -92,13 +96,10 @@ class StateFeatures:
                 "to scale by."
             )
         low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-        if hasattr(task, "feature_columns"):
-            columns = np.asarray(task.feature_columns(), dtype=np.intp)
-        else:
-            columns = np.arange(len(low))
+        columns = protocol.feature_columns(task, len(low))
         if units == "scaled":
             return cls(columns, low[columns], high[columns])
-        angles = np.asarray(getattr(task, "angle_columns", lambda: np.empty((0, 2)))(), np.intp)
+        angles = protocol.angle_columns(task)
         plain = np.array([c for c in columns if c not in angles], dtype=np.intp)
         n_angles = len(angles)
         return cls(
@@ -108,6 +109,33 @@ class StateFeatures:
             angles,
             scaled=False,
         )
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays that define this map (an agent file's ``feature_*``)."""
+        return {"columns": self.columns, "low": self.low, "high": self.high,
+                "angles": self.angles}
+
+    @classmethod
+    def from_arrays(
+        cls, arrays: Mapping[str, np.ndarray], obs_dim: int, scaled: bool
+    ) -> StateFeatures:
+        """Inverse of `to_arrays` for flat observations of ``obs_dim`` entries; a ValueError
+        naming the array that is missing, not integer indices in range, or not finite."""
+        for name in ("columns", "low", "high"):
+            if name not in arrays:
+                raise ValueError(f"no 'feature_{name}' array")
+        angles = arrays.get("angles", np.empty((0, 2), np.intp))
+        for name, value in (("columns", arrays["columns"]), ("angles", angles)):
+            value = np.asarray(value)
+            if value.size and (value.dtype.kind not in "iu" or value.min() < 0
+                               or value.max() >= obs_dim):
+                raise ValueError(f"'feature_{name}' must be indices into the {obs_dim} "
+                                 "observation entries")
+        for name in ("low", "high"):
+            value = np.asarray(arrays[name])
+            if value.dtype.kind not in "biuf" or not np.isfinite(value).all():
+                raise ValueError(f"'feature_{name}' must hold finite numbers")
+        return cls(arrays["columns"], arrays["low"], arrays["high"], angles, scaled=scaled)
 
     @property
     def dim(self) -> int:

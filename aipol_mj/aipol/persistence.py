@@ -1,11 +1,13 @@
 """The file format of a fitted AIPoL agent: one ``.npz`` of plain arrays, never a pickle.
 
 Layout: ``metadata`` (UTF-8 JSON as uint8: format version, config, the task's signature,
-the rankers' parameters and scalar attributes), one array per learned array (the agent's
-own, and ``ranker/<name>/<attribute>`` for each RankSVM), and ``sha256``, a digest of all of
-them. Reading checks the digest, so a truncated or altered file raises a ValueError instead
-of loading something else than what was saved. The digest guards integrity, not
-authenticity: whoever can write the file can also write a matching digest.
+each ranker's registered name, parameters and scalar attributes), one array per learned array
+(the agent's own, and ``ranker/<name>/<attribute>`` for each ranker's declared
+``fitted_state()``), and ``sha256``, a digest of all of them. Reading checks the digest, so
+a truncated or altered file raises a ValueError instead of loading something else than what
+was saved, and then the content: a file whose arrays do not make an agent is refused too.
+The digest guards integrity, not authenticity: whoever can write the file can also write a
+matching digest.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 from dm_control.rl import control
 
 from aipol_mj import suite
-from aipol_mj.ranking import RankSVM
+from aipol_mj.ranking import Ranker, restore_ranker
 
 FORMAT = "aipol_mj.AIPoL"
 FORMAT_VERSION = 1
@@ -89,32 +91,38 @@ def _digest(metadata: bytes, arrays: dict[str, np.ndarray]) -> str:
     return digest.hexdigest()
 
 
-def _ranker_parts(name: str, ranker: RankSVM) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def _ranker_parts(name: str, ranker: Ranker) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """A ranker's declared fitted state, split into JSON scalars and arrays."""
     scalars, arrays = {}, {}
-    for attribute, value in vars(ranker).items():
-        if not attribute.endswith("_") or attribute.startswith("_"):
-            continue
-        if value is None or isinstance(value, (bool, int, float, str)):
-            scalars[attribute] = value
-        elif isinstance(value, (np.integer, np.floating)):
-            scalars[attribute] = value.item()
+    for attribute, value in ranker.fitted_state().items():
+        if isinstance(value, np.ndarray):
+            arrays[f"ranker/{name}/{attribute}"] = value
         else:
-            array = np.asarray(value)
-            if array.dtype.hasobject:
-                raise ValueError(f"RankSVM attribute {attribute} is not plain data.")
-            arrays[f"ranker/{name}/{attribute}"] = array
+            scalars[attribute] = value
     params = {key: (value.item() if isinstance(value, np.generic) else value)
               for key, value in ranker.get_params().items()}
     return {"params": params, "scalars": scalars}, arrays
+
+
+def checked(path: str | os.PathLike, build, *args):
+    """``build(*args)``, its ValueError prefixed with the file that holds the bad content."""
+    try:
+        return build(*args)
+    except ValueError as error:
+        raise ValueError(f"{path} is an inconsistent AIPoL agent file: {error}") from None
 
 
 def write(
     path: str | os.PathLike,
     metadata: dict[str, Any],
     arrays: dict[str, np.ndarray],
-    rankers: dict[str, RankSVM],
+    rankers: dict[str, Ranker],
+    ranker_names: dict[str, str],
 ) -> Path:
-    """Writes an agent file; ``.npz`` is appended to ``path`` when missing."""
+    """Writes an agent file; ``.npz`` is appended to ``path`` when missing.
+
+    ``ranker_names`` gives each ranker's registered name (``aipol_mj.ranking.RANKERS``).
+    """
     path = Path(path)
     if path.is_dir():
         raise ValueError(
@@ -126,6 +134,7 @@ def write(
     ranker_metadata = {}
     for name, ranker in rankers.items():
         ranker_metadata[name], ranker_arrays = _ranker_parts(name, ranker)
+        ranker_metadata[name]["class"] = ranker_names[name]
         arrays.update(ranker_arrays)
     document = {
         "format": FORMAT,
@@ -138,6 +147,12 @@ def write(
     contents = {"metadata": np.frombuffer(encoded, dtype=np.uint8), **arrays}
     contents["sha256"] = np.array(_digest(encoded, arrays))
     path.parent.mkdir(parents=True, exist_ok=True)
+    _write_npz(path, contents)
+    return path
+
+
+def _write_npz(path: Path, contents: dict[str, np.ndarray]) -> None:
+    """The one place an agent file's bytes are written."""
     # Written beside the target and renamed, so a crash never leaves half a file behind.
     handle, temporary = tempfile.mkstemp(suffix=".npz", dir=path.parent)
     try:
@@ -147,7 +162,12 @@ def write(
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
-    return path
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    """The one place an agent file's bytes are read: its arrays, never unpickled."""
+    with np.load(path, allow_pickle=False) as data:
+        return {name: data[name] for name in data.files}
 
 
 _NEVER_UNPICKLED = "agent files hold plain arrays and JSON and are never unpickled"
@@ -159,15 +179,6 @@ _METADATA = {
     "q_constraints_available": (int, type(None)),
 }
 _TASK_KEYS = ("task_class", "observation_layout", "actions", "control_timestep")
-_ARRAYS = (
-    "actions",
-    "action_features",
-    "feature_columns",
-    "feature_low",
-    "feature_high",
-    "cd_observations",
-    "cd_lengths",
-)
 
 
 def _kind_of_file(path: Path) -> str:
@@ -201,8 +212,7 @@ def read(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np.ndarray]
     if not zipfile.is_zipfile(path):
         raise _not_agent(path, f"not an npz archive ({_kind_of_file(path)})")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            contents = {name: data[name] for name in data.files}
+        contents = _read_npz(path)
     except ValueError as error:
         if "pickle" in str(error).lower():  # an object array: pickled Python objects
             raise _not_agent(path, "it holds arrays of Python objects") from None
@@ -217,6 +227,8 @@ def read(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np.ndarray]
         encoded = contents.pop("metadata").tobytes()
         document = json.loads(encoded.decode())
         stored_digest = str(contents.pop("sha256"))
+    except RecursionError:
+        raise _not_agent(path, "its metadata is JSON nested too deep") from None
     except (ValueError, UnicodeDecodeError):
         raise _not_agent(path, "its metadata is not JSON (truncated or corrupt?)") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
@@ -249,19 +261,27 @@ def _check_document(path: Path, document: dict, arrays: dict[str, np.ndarray]) -
             raise incomplete(f"no {key!r} in its metadata")
         if not isinstance(document[key], kinds) or isinstance(document[key], bool):
             raise incomplete(f"its {key!r} is {type(document[key]).__name__}")
-    missing = [key for key in _TASK_KEYS if key not in document["task"]]
+    task = document["task"]
+    missing = [key for key in _TASK_KEYS if key not in task]
     if missing:
         raise incomplete(f"its task signature lacks {', '.join(map(repr, missing))}")
-    for name in _ARRAYS:
+    problem = _signature_problem(task)
+    if problem:
+        raise ValueError(f"{path} is an inconsistent AIPoL agent file: its task signature's "
+                         f"{problem}.")
+    for name in ("actions", "action_features"):
         if name not in arrays:
             raise incomplete(f"no {name!r} array")
-        if arrays[name].dtype.kind not in "biuf":
-            raise incomplete(f"{name!r} holds {arrays[name].dtype}, not numbers")
-    lengths, observations = arrays["cd_lengths"], arrays["cd_observations"]
-    if lengths.ndim != 1 or lengths.size == 0 or lengths.min() < 1:
-        raise incomplete("'cd_lengths' must be positive counter-demonstration lengths")
-    if observations.ndim != 2 or lengths.sum() != observations.shape[0]:
-        raise incomplete("'cd_lengths' do not add up to the rows of 'cd_observations'")
+        if arrays[name].dtype.kind not in "biuf" or not np.isfinite(arrays[name]).all():
+            raise incomplete(f"{name!r} holds {arrays[name].dtype}, not finite numbers")
+    actions = arrays["actions"]
+    if actions.shape != np.shape(task["actions"]) or not np.array_equal(
+        actions, np.asarray(task["actions"], dtype=float)
+    ):
+        raise ValueError(f"{path} is an inconsistent AIPoL agent file: its 'actions' "
+                         f"{actions.tolist()} are not its task signature's {task['actions']}.")
+    if arrays["action_features"].ndim != 2 or len(arrays["action_features"]) != len(actions):
+        raise incomplete("'action_features' must hold one row per action")
     rankers = document.get("rankers")
     if not isinstance(rankers, dict) or "u" not in rankers:
         raise incomplete("no ranker 'u' (the pseudo-value U)")
@@ -269,53 +289,43 @@ def _check_document(path: Path, document: dict, arrays: dict[str, np.ndarray]) -
         raise incomplete("a model-free config without the ranker 'q'")
 
 
-_RANKER_PARAMS = tuple(RankSVM().get_params())
+def _signature_problem(task: dict) -> str | None:
+    """What is wrong with a task signature read from a file, or None."""
+    layout = task["observation_layout"]
+    if not isinstance(layout, list) or not all(
+        isinstance(e, list) and len(e) == 2 and isinstance(e[0], str)
+        and isinstance(e[1], int) and not isinstance(e[1], bool) and e[1] >= 0 for e in layout
+    ):
+        return "'observation_layout' is not a list of [key, size]"
+    step = task["control_timestep"]
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not 0 < step < np.inf:
+        return f"'control_timestep' {step!r} is not a positive number of seconds"
+    actions = task["actions"]
+    rows = actions if isinstance(actions, list) else None
+    if not rows or not all(isinstance(r, list) and r and len(r) == len(rows[0]) and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in r
+    ) for r in rows):
+        return "'actions' are not rows of finite numbers"
+    return None
 
 
-def _read_ranker(path: Path, name: str, parts: Any, arrays: dict[str, np.ndarray]) -> RankSVM:
-    def bad(what: str) -> ValueError:
-        return ValueError(f"{path}: ranker {name!r} {what}.")
-
+def _read_ranker(path: Path, name: str, parts: Any, arrays: dict[str, np.ndarray]) -> Ranker:
     if not isinstance(parts, dict) or not isinstance(parts.get("params"), dict):
-        raise bad("has no parameters")
-    unknown = sorted(map(repr, set(parts["params"]) - set(_RANKER_PARAMS)))
-    if unknown:
-        raise bad(
-            f"names unknown parameters {', '.join(unknown)}; valid: "
-            f"{', '.join(map(repr, _RANKER_PARAMS))}"
-        )
-    ranker = RankSVM(**parts["params"])
-    try:
-        ranker._check_params()
-    except ValueError as error:
-        raise bad(f"has a bad parameter: {error}") from None
+        raise ValueError(f"{path}: ranker {name!r} has no parameters.")
     scalars = parts.get("scalars", {})
-    if not isinstance(scalars, dict):
-        raise bad("has no fitted scalars")
+    if not isinstance(scalars, dict) or not all(
+        value is None or isinstance(value, (bool, int, float, str)) for value in scalars.values()
+    ):
+        raise ValueError(f"{path}: ranker {name!r} has no plain fitted scalars.")
     prefix = f"ranker/{name}/"
-    fitted = {**scalars, **{k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}}
-    for attribute, value in fitted.items():
-        # Only fitted attributes (trailing underscore), never methods or private state.
-        if not attribute.endswith("_") or attribute.startswith("_") or hasattr(RankSVM, attribute):
-            raise bad(f"sets {attribute!r}, not a fitted attribute of RankSVM")
-        if attribute in scalars and not (
-            value is None or isinstance(value, (bool, int, float, str))
-        ):
-            raise bad(f"has a non-scalar {attribute!r}")
-        setattr(ranker, attribute, value)
+    state = {**scalars, **{k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}}
     for key in [k for k in arrays if k.startswith(prefix)]:
         del arrays[key]
-    needed = ("coef_",) if ranker.kernel == "linear" else ("landmarks_", "dual_coef_", "gamma_")
-    for attribute in (*needed, "n_features_in_"):
-        if getattr(ranker, attribute, None) is None:
-            raise bad(f"lacks its fitted {attribute!r}")
-    if ranker.kernel == "rbf":
-        landmarks, coef = np.asarray(ranker.landmarks_), np.asarray(ranker.dual_coef_)
-        if landmarks.ndim != 2 or coef.shape != landmarks.shape[:1]:
-            raise bad("has landmarks_ and dual_coef_ of mismatched shapes")
-        if landmarks.shape[1] != ranker.n_features_in_:
-            raise bad("has landmarks_ of another width than n_features_in_")
-    return ranker
+    try:
+        # Files written before the ranker registry hold RankSVMs.
+        return restore_ranker(parts.get("class", "rank_svm"), parts["params"], state)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{path}: ranker {name!r} {error}.") from None
 
 
 def load_env(signature: dict[str, Any], path: str | os.PathLike) -> control.Environment:

@@ -8,17 +8,20 @@ a policy is a deterministic function of the state.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
 
 import numpy as np
 from dm_control.rl import control
 
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.model import TransitionModel
+from aipol_mj.ranking.protocol import Scorer
+from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import seed_task
 
-#: Scores feature rows (B, dim) -> (B,): a fitted ranker's ``decision_function``.
-Scorer = Callable[[np.ndarray], np.ndarray]
+
+def branch_horizon(lookahead: int, hold: int = 1, tail: int = 0) -> int:
+    """Control steps of one branch of `ValueGreedyPolicy`: l * L + T."""
+    return int(lookahead) * int(hold) + int(tail)
 
 
 def noise_draws(
@@ -30,7 +33,7 @@ def noise_draws(
     (common random numbers, see `ValueGreedyPolicy`); None for a noise-free task or k = 0,
     where pi_U plans on the noise-free model (Eq. 5).
     """
-    if not (int(getattr(env.task, "noise_dim", 0)) and samples):
+    if not (protocol.noise_dim(env.task) and samples):
         return None
     seed_task(env, seed)
     return np.asarray(env.task.sample_noise((samples, horizon)), dtype=float)
@@ -120,8 +123,8 @@ class ValueGreedyPolicy:
                 f"got {tail_action!r}."
             )
         self.tail_action = None if tail_action is None else int(tail_action)
-        head = self.lookahead * self.hold
-        self.horizon = head + self.tail
+        head = branch_horizon(self.lookahead, self.hold)
+        self.horizon = branch_horizon(self.lookahead, self.hold, self.tail)
         heads = np.repeat(action_sequences(self.n_actions, self.lookahead), self.hold, axis=1)
         sequences = np.concatenate(
             [heads, np.full((len(heads), self.tail), self.tail_action or 0, dtype=np.intp)],

@@ -19,7 +19,8 @@ from scipy.spatial import cKDTree
 
 from aipol_mj.aipol.counterdemo import CounterDemonstration
 from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.policies import Scorer
+from aipol_mj.ranking.protocol import Scorer
+from aipol_mj.suite import protocol
 
 
 class Triplets(NamedTuple):
@@ -55,9 +56,7 @@ def triplets(
         later.append(next_obs)
         nothing = np.zeros(len(now), dtype=bool)
         if task is not None and episode.terminated:
-            goal_reached = getattr(task, "goal_reached", None)
-            goal.append(nothing if goal_reached is None else
-                        np.asarray(goal_reached(next_obs), dtype=bool))
+            goal.append(protocol.goal_reached(task, next_obs))
             failed.append(np.asarray(task.failed(next_obs), dtype=bool))
         else:
             goal.append(nothing)

@@ -13,6 +13,7 @@ from dm_control.rl import control
 
 from aipol_mj.aipol.counterdemo import CounterDemonstration, make_controller, run_controller
 from aipol_mj.model import TransitionModel
+from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import (
     check_start,
     flat_observation,
@@ -95,8 +96,8 @@ def _batched_random_episodes(
     taken = rng.integers(len(task_actions(env)), size=(count, length - 1))
     if period > decide:
         taken[:, np.arange(length - 1) % period >= decide] = neutral
-    noise_dim = int(getattr(task, "noise_dim", 0))
-    noise = np.asarray(task.sample_noise(taken.shape), dtype=float) if noise_dim else None
+    noisy = protocol.noise_dim(task)
+    noise = np.asarray(task.sample_noise(taken.shape), dtype=float) if noisy else None
     prediction = model.predict(np.array(starts), taken, noise)
     episodes = []
     for k in range(count):

@@ -30,6 +30,8 @@ from sklearn.utils.validation import (
 from threadpoolctl import threadpool_limits
 
 from aipol_mj.ranking.pairwise import PairIndex, count_misordered, hinge_oracle
+from aipol_mj.ranking.protocol import FittedState
+from aipol_mj.ranking.scorer import KernelScorer
 from aipol_mj.ranking.solver import minimize_cutting_planes
 
 __all__ = ["RankSVM", "median_gamma", "pair_accuracy", "ranking_hinge_loss"]
@@ -113,7 +115,7 @@ def ranking_hinge_loss(y, scores, groups=None) -> float:
     return hinge_oracle(_pair_index(y, groups, scores.shape[0]), scores)[0]
 
 
-class RankSVM(BaseEstimator):
+class RankSVM(FittedState, BaseEstimator):
     """Ranking-SVM with a Gaussian kernel, fitted over all pairs in O(n log n) per pass.
 
     Learns ``f(x) = sum_k dual_coef_[k] * k(landmarks_[k], x)`` minimising
@@ -428,3 +430,41 @@ class RankSVM(BaseEstimator):
     def score(self, X, y, groups=None) -> float:
         """Fraction of the pairs ``y_i > y_j`` (same group) ordered strictly correctly."""
         return pair_accuracy(y, self.decision_function(X), groups)
+
+    # the Ranker protocol ------------------------------------------------------------------
+
+    def scorer(self) -> KernelScorer:
+        """`decision_function` without its input validation, for small batches."""
+        return KernelScorer(self)
+
+    def check_fitted_state(self) -> None:
+        """A ValueError naming the attribute unless this (restored) ranker can score."""
+        try:
+            self._check_params()
+        except ValueError as error:
+            raise ValueError(f"has a bad parameter: {error}") from None
+        linear = self.kernel == "linear"
+        needed = ("coef_",) if linear else ("landmarks_", "dual_coef_", "gamma_")
+        for attribute in (*needed, "n_features_in_"):
+            if getattr(self, attribute, None) is None:
+                raise ValueError(f"lacks its fitted {attribute!r}")
+        width = self.n_features_in_
+        if isinstance(width, bool) or not isinstance(width, numbers.Integral) or width < 1:
+            raise ValueError(f"has n_features_in_ {width!r}, not a positive integer")
+        shapes = {"coef_": (width,)} if linear else {"dual_coef_": None,
+                                                      "landmarks_": (None, width)}
+        for attribute, shape in shapes.items():
+            value = np.asarray(getattr(self, attribute))
+            if value.dtype.kind not in "biuf" or not np.isfinite(value).all():
+                raise ValueError(f"has a {attribute!r} that is not all finite numbers")
+            if shape is not None and (value.ndim != len(shape) or any(
+                    n is not None and n != m for n, m in zip(shape, value.shape, strict=False))):
+                raise ValueError(f"has a {attribute!r} of shape {value.shape}, not {shape}")
+        if not linear:
+            landmarks, coef = np.asarray(self.landmarks_), np.asarray(self.dual_coef_)
+            if coef.shape != landmarks.shape[:1]:
+                raise ValueError("has landmarks_ and dual_coef_ of mismatched shapes")
+            gamma = self.gamma_
+            if (isinstance(gamma, bool) or not isinstance(gamma, numbers.Real)
+                    or not np.isfinite(gamma) or gamma <= 0):
+                raise ValueError(f"has gamma_ {gamma!r}, not a positive finite number")

@@ -1,4 +1,4 @@
-"""Fast scoring of a fitted RankSVM on the few rows of one decision."""
+"""Fast scoring of a fitted kernel or linear ranker on the few rows of one decision."""
 
 from __future__ import annotations
 
@@ -6,22 +6,23 @@ import numpy as np
 
 
 class KernelScorer:
-    """The decision function of a fitted Gaussian-kernel RankSVM, for one small batch at a time.
+    """A kernel expansion f(x) = sum_k alpha_k exp(-gamma ||x - z_k||^2), or f(x) = w . x.
 
-    Equal to ``RankSVM.decision_function`` (f(x) = sum_k alpha_k exp(-gamma ||x - z_k||^2)),
-    without its input validation, which costs far more than the kernel itself on the few
-    rows of one decision. Built from the ranker's fitted ``landmarks_``, ``dual_coef_`` and
-    ``gamma_`` (or ``coef_`` for the linear kernel).
+    Equal to ``RankSVM.decision_function`` without its input validation, which costs far
+    more than the kernel itself on the few rows of one decision. Built from a ranker's
+    declared ``fitted_state()`` (`aipol_mj.ranking.protocol`): ``coef_`` for a linear one,
+    else ``landmarks_``, ``dual_coef_`` and ``gamma_``.
     """
 
     def __init__(self, ranker) -> None:
-        self.linear = getattr(ranker, "kernel", "rbf") == "linear"
+        state = ranker.fitted_state()
+        self.linear = state.get("coef_") is not None
         if self.linear:
-            self.coef = np.asarray(ranker.coef_, dtype=float)
+            self.coef = np.asarray(state["coef_"], dtype=float)
             return
-        landmarks = np.asarray(ranker.landmarks_, dtype=float)
-        self.dual_coef = np.asarray(ranker.dual_coef_, dtype=float)
-        self.gamma = float(ranker.gamma_)
+        landmarks = np.asarray(state["landmarks_"], dtype=float)
+        self.dual_coef = np.asarray(state["dual_coef_"], dtype=float)
+        self.gamma = float(state["gamma_"])
         # -gamma ||x - z||^2 = x . (2 gamma z) - gamma ||z||^2 - gamma ||x||^2, the first two
         # terms' factors computed once.
         self._cross = np.ascontiguousarray(2.0 * self.gamma * landmarks.T)

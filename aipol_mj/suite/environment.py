@@ -1,9 +1,8 @@
 """What an agent reads from a suite environment: actions, starts, observations, states, seeds.
 
-These helpers take any ``dm_control.rl.control.Environment`` whose task offers the suite's
-surface (``task.actions``, ``task.STARTS`` and ``task.start``, sensor observations); they are
-written once here so that the agent, the baselines, the renderer and the evaluation read an
-environment the same way.
+These helpers take any ``dm_control.rl.control.Environment`` whose task follows the task
+protocol (`aipol_mj.suite.protocol`); they are written once here so that the agent, the
+baselines, the renderer and the evaluation read an environment the same way.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ import mujoco
 import numpy as np
 from dm_control.rl import control
 
+from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 
 INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -22,13 +22,12 @@ INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 def task_actions(env: control.Environment) -> np.ndarray:
     """``env.task.actions`` as a (n_actions, action_dim) array, or a ValueError."""
-    actions = getattr(env.task, "actions", None)
-    if actions is None:
+    if protocol.missing_members(env.task, ["actions"]):
         raise ValueError(
-            f"Task {type(env.task).__name__} has no discrete action set 'actions'; AIPoL needs "
-            "task.actions of shape (n_actions, action_dim)."
+            f"{protocol.pointer(env.task)}: it has no discrete action set 'actions' of shape "
+            "(n_actions, action_dim)."
         )
-    actions = np.asarray(actions, dtype=float)
+    actions = np.asarray(env.task.actions, dtype=float)
     if actions.ndim != 2 or len(actions) < 2:
         raise ValueError(
             f"task.actions must have shape (n_actions >= 2, action_dim), got {actions.shape}."
@@ -53,12 +52,12 @@ def neutral_action(actions: np.ndarray) -> int:
 
 def check_start(env: control.Environment, start: str) -> None:
     """Raises a ValueError unless ``start`` is one of the task's named starts."""
-    starts = getattr(env.task, "STARTS", None)
-    if starts is None or not hasattr(env.task, "start"):
+    if protocol.missing_members(env.task, ["STARTS", "start"]):
         raise ValueError(
-            f"Task {type(env.task).__name__} has no named starts (task.STARTS, task.start); "
-            f"cannot reset it to start {start!r}."
+            f"{protocol.pointer(env.task)}: it has no named starts (task.STARTS, task.start) "
+            f"to reset it to start {start!r}."
         )
+    starts = env.task.STARTS
     if start not in starts:
         raise ValueError(
             f"Task {type(env.task).__name__} has no start {start!r}; valid: "
@@ -82,8 +81,9 @@ def started_from(env: control.Environment, start: str) -> Iterator[control.Envir
 def flat_observation(env: control.Environment) -> np.ndarray:
     """The flat observation of the env's current physics (dm_control's key order)."""
     task, physics = env.task, env.physics
-    if hasattr(task, "flat_observation"):
-        return np.array(task.flat_observation(physics), dtype=float)
+    own = getattr(task, "flat_observation", None)  # optional, see protocol.OPTIONAL
+    if own is not None:
+        return np.array(own(physics), dtype=float)
     return flatten_observation(task.get_observation(physics))
 
 

@@ -1,0 +1,115 @@
+"""The task protocol: what AIPoL, its transition model and SARSA read from a dm_control task.
+
+Every task of this suite offers it (`aipol_mj.suite.common.DiscreteActionTask`), and
+`aipol_mj.suite.dm_control_tasks.AIPoLTask` adds it to any dm_control ``base.Task``. A task
+is checked once (`check_task`), and every member it lacks is named in one error. The optional
+members have the defaults of `OPTIONAL`, read through the accessors below and nowhere else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterable
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+WRAPPER = "aipol_mj.suite.dm_control_tasks.AIPoLTask"
+
+
+@runtime_checkable
+class AIPoLReadyTask(Protocol):
+    """A dm_control ``base.Task`` that AIPoL can learn on (the required members).
+
+    Attributes:
+      actions: The discrete action set, (n_actions >= 2, action_dim) rows of the action spec;
+        its all-zero row, if any, is the neutral action (``environment.neutral_action``).
+      STARTS: The names of the start distributions (``'target'``: the good state of the CDs).
+      start: The name the next ``reset`` draws from.
+    """
+
+    actions: np.ndarray
+    STARTS: ClassVar[Collection[str]]
+    start: str
+
+    def control(self, actions: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+        """``data.ctrl`` of actions (..., action_dim) and task noise (..., noise_dim)."""
+
+    def failed(self, observations: np.ndarray) -> np.ndarray:
+        """Whether each flat observation (..., obs_dim) ends the episode in failure."""
+
+
+REQUIRED = ("actions", "STARTS", "start", "control", "failed")
+
+#: Optional members: what a task without one gets.
+OPTIONAL = {
+    "goal_reached": "never: (observations (..., obs_dim) -> (...) bool) ends in success",
+    "noise_dim": "0, no task noise (then sample_noise is not called)",
+    "sample_noise": "needed only with noise_dim > 0: (*size, noise_dim) draws of the noise",
+    "observation_bounds": "None: the features are scaled by the CDs' range",
+    "observation_symmetry": "None: no state symmetry (cd_mirror needs one)",
+    "feature_columns": "every flat observation entry is a feature",
+    "angle_columns": "no (cos, sin) angle pairs",
+    "sensor_observation": "observations read back through get_observation",
+    "flat_observation": "the flattened get_observation",
+}
+
+
+def missing_members(task: Any, members: Iterable[str] = REQUIRED) -> list[str]:
+    """The ``members`` of the protocol that ``task`` lacks."""
+    return [name for name in members if getattr(task, name, None) is None]
+
+
+def pointer(task: Any) -> str:
+    return (f"Task {type(task).__name__} does not follow the task protocol "
+            f"(aipol_mj.suite.protocol.AIPoLReadyTask); wrap a dm_control task in {WRAPPER}, "
+            "or load dm_control's own as aipol_mj.suite.load('dm_control/<domain>', task)")
+
+
+def check_task(task: Any, members: Iterable[str] = REQUIRED) -> None:
+    """Raises one ValueError naming every member of the protocol that ``task`` lacks."""
+    missing = missing_members(task, members)
+    if missing:
+        raise ValueError(f"{pointer(task)}. It lacks {', '.join(map(repr, missing))}.")
+    noise = noise_dim(task)
+    if noise and not callable(getattr(task, "sample_noise", None)):
+        raise ValueError(f"{pointer(task)}. It has noise_dim {noise} but no 'sample_noise'.")
+
+
+def _optional(task: Any, name: str):
+    member = getattr(task, name, None)
+    return member() if callable(member) else None
+
+
+def noise_dim(task: Any) -> int:
+    """Width of the task's explicit per-step noise (0: none)."""
+    return int(getattr(task, "noise_dim", 0) or 0)
+
+
+def goal_reached(task: Any, observations: np.ndarray) -> np.ndarray:
+    """Whether each flat observation (..., obs_dim) ends the episode in success."""
+    own = getattr(task, "goal_reached", None)
+    if own is None:
+        return np.zeros(np.shape(observations)[:-1], dtype=bool)
+    return np.asarray(own(observations), dtype=bool)
+
+
+def observation_bounds(task: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """Typical (low, high) of each flat observation entry, or None."""
+    return _optional(task, "observation_bounds")
+
+
+def observation_symmetry(task: Any) -> np.ndarray | None:
+    """Signs of the flat observation under the task's state symmetry, or None."""
+    return _optional(task, "observation_symmetry")
+
+
+def feature_columns(task: Any, size: int) -> np.ndarray:
+    """Indices of the flat observation (of ``size`` entries) used as state features."""
+    columns = _optional(task, "feature_columns")
+    return np.arange(size) if columns is None else np.asarray(columns, dtype=np.intp)
+
+
+def angle_columns(task: Any) -> np.ndarray:
+    """(k, 2) indices of the flat observation's (cos, sin) angle pairs."""
+    pairs = _optional(task, "angle_columns")
+    return np.asarray(np.empty((0, 2)) if pairs is None else pairs, np.intp).reshape(-1, 2)
