@@ -64,8 +64,7 @@ RECIPES: dict[str, dict] = {
     "model_free": dict(defaults=True, model_free=True),
     "model_free_q_gamma_10": dict(defaults=True, model_free=True, q_gamma=10.0),
     "model_free_quadratic_q": dict(defaults=True, model_free=True, q_features="quadratic"),
-    "model_free_no_tail": dict(defaults=True, model_free=True, tail=0, tail_top=0,
-                               q_transitions=8000),
+    "model_free_no_tail": dict(defaults=True, model_free=True, q_tail=0, q_transitions=8000),
 }
 _PLANNER = ("lookahead", "hold", "tail", "tail_top", "noise_samples")
 

@@ -32,6 +32,7 @@ from aipol_mj.experiments.evaluation import evaluate, run_trials
 from aipol_mj.experiments.sweep import BACKENDS
 from aipol_mj.render import NAMED_POLICIES
 from aipol_mj.reproduce import check_experiments, reproduce
+from aipol_mj.suite.dm_control_tasks import PREFIX
 from aipol_mj.validation import validate_choice, validate_output_file, validate_output_folder
 
 # Numeric options: argparse refuses a bad value (exit 2, one line) before any work ------------
@@ -367,7 +368,7 @@ def _config(args: argparse.Namespace) -> AIPoLConfig:
     overrides = dict(args.overrides)
     if "model_free" in overrides:
         raise ValueError("--set model_free is not a field to set; use --model-free.")
-    task = args.task if args.domain.startswith("dm_control/") else None
+    task = args.task if args.domain.startswith(PREFIX) else None
     return AIPoLConfig.for_domain(
         args.domain, model_free=args.model_free, task=task, **overrides
     )

@@ -53,23 +53,31 @@ from aipol_mj.aipol.counterdemo import (
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.planners import Planner, PlanningProblem, planner_entry
+from aipol_mj.aipol.planners import Planner, build_planner, noise_horizon
 from aipol_mj.aipol.policies import QGreedyPolicy, noise_draws
 from aipol_mj.aipol.pseudo_q import action_features, q_constraints, q_rows, triplets
 from aipol_mj.aipol.traces import random_trajectories
 from aipol_mj.model import TransitionModel, model_for
-from aipol_mj.ranking import Ranker, Scorer, ranker_class, ranker_name
+from aipol_mj.ranking import Ranker, Scorer, ranker_class
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
-from aipol_mj.suite.environment import flat_observation, neutral_action, task_actions
+from aipol_mj.suite.environment import flat_observation, task_actions
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
 _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_"}
 
 
-def _check_seed(seed: Any) -> int:
+def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any) -> int:
+    """The seed as an int, once the seed, the task protocol and the memory needed are fine."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
+    protocol.check_task(env.task)
+    needed, limit = _memory_estimate(config, env), _memory_limit()
+    if needed > limit:
+        raise ValueError(
+            f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
+            f"{limit / 2**30:.3g} GiB; lower noise_samples, n_cds, cd_length or q_transitions."
+        )
     return int(seed)
 
 
@@ -81,9 +89,7 @@ def _memory_estimate(config: AIPoLConfig, env: control.Environment) -> int:
     if config.model_free:
         rows += 3 * config.q_transitions * obs_dim
     else:
-        horizon = planner_entry(config.planner).horizon(
-            planner_entry(config.planner).parameters(config))
-        noise = config.noise_samples * horizon * protocol.noise_dim(env.task)
+        noise = config.noise_samples * noise_horizon(config) * protocol.noise_dim(env.task)
         # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
         rows += noise * (1 + n_actions ** config.lookahead)
     return 8 * rows
@@ -133,16 +139,8 @@ class AIPoL:
         Refuses, before any work, a task that lacks the task protocol
         (`aipol_mj.suite.protocol`), a bad seed, and a config whose memory is absurd.
         """
-        seed = _check_seed(seed)
         env = getattr(env, "dm_env", env)
-        protocol.check_task(env.task)
-        needed, limit = _memory_estimate(self.config, env), _memory_limit()
-        if needed > limit:
-            raise ValueError(
-                f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
-                f"{limit / 2**30:.3g} GiB; lower noise_samples, n_cds, cd_length or "
-                "q_transitions."
-            )
+        seed = _check_before_work(self.config, env, seed)
         # The kernel matrices here are at most a few hundred rows: one BLAS thread is as fast
         # as several on an idle machine and many times faster on a busy one.
         with threadpool_limits(limits=1):
@@ -170,9 +168,7 @@ class AIPoL:
             with self._timed("q"):
                 self._fit_q(env, trace_seed, q_seed)
         else:
-            entry = planner_entry(cfg.planner)
-            horizon = entry.horizon(entry.parameters(cfg))
-            self.noise_ = noise_draws(env, cfg.noise_samples, horizon, noise_seed)
+            self.noise_ = noise_draws(env, cfg.noise_samples, noise_horizon(cfg), noise_seed)
         self.fit_seconds_["total"] = time.perf_counter() - started
 
         self.task_signature_ = persistence.task_signature(env)
@@ -281,15 +277,10 @@ class AIPoL:
             if self._model is not None:
                 self._model.close()
             self._model = model_for(env, nthread=1)
-            entry = planner_entry(self.config.planner)
-            try:
-                neutral = neutral_action(self.actions_)
-            except ValueError:  # no all-zero action
-                neutral = None
-            self._planner = entry.build(PlanningProblem(
-                self._model, self._u_scorer, self.features_, self.actions_, neutral,
-                self.noise_, entry.parameters(self.config),
-            ))
+            self._planner = build_planner(
+                self.config, self._model, self._u_scorer, self.features_, self.actions_,
+                self.noise_,
+            )
         return self
 
     def set_pseudo_value(self, value) -> AIPoL:
@@ -412,8 +403,7 @@ class AIPoL:
             "fit_seconds": self.fit_seconds_,
             "q_constraints_available": getattr(self, "q_constraints_available_", None),
         }
-        names = {part: ranker_name(ranker) for part, ranker in rankers.items()}
-        return persistence.write(path, metadata, self._fitted_arrays(), rankers, names)
+        return persistence.write(path, metadata, self._fitted_arrays(), rankers)
 
     @classmethod
     def load(cls, path: str | Path, env: control.Environment | None = None) -> AIPoL:

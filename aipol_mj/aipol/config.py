@@ -17,6 +17,7 @@ tail, ``u_gamma`` beside the quadratic map), naming both fields.
 from __future__ import annotations
 
 import dataclasses
+import types
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -283,21 +284,7 @@ class AIPoLConfig:
 
     def _check_used(self) -> None:
         """The cross-field check: one ValueError naming every field the agent would ignore."""
-        rules = list(_IGNORED)
-        rules += [(f, "model_free", lambda c: c.model_free, "a model-free agent plans nothing")
-                  for f in _planner_fields()]
-        used = planner_entry(self.planner).fields
-        rules += [(f, "planner", lambda c: True, "that planner does not read it")
-                  for e in PLANNERS.values() for f in e.fields if f not in used]
-        defaults = AIPoLConfig.__dataclass_fields__
-        problems = []
-        for name, other, ignored, why in rules:
-            field = defaults[name]
-            default = field.default_factory() if callable(field.default_factory) else field.default
-            value = getattr(self, name)
-            if value != default and ignored(self):
-                problems.append(f"{name}={value!r} with {other}={getattr(self, other)!r} "
-                                f"({why}; leave {name} at {default!r})")
+        problems = [problem for _, problem in _ignored(self)]
         if problems:
             raise ValueError("AIPoLConfig sets what the agent would ignore: "
                              + "; ".join(dict.fromkeys(problems)) + ".")
@@ -321,14 +308,11 @@ class AIPoLConfig:
         record = defaults_of(domain, task)
         if paper and not record.table_1:
             raise ValueError("The paper has no values for dm_control's tasks; drop paper.")
-        values = {**record.table_1, **record.text, **({} if paper else record.package)}
-        ignored = _planner_fields() if overrides.get("model_free") is True else Q_FIELDS
-        values = {name: value for name, value in values.items() if name not in ignored}
         unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
             raise ValueError(f"Unknown AIPoLConfig fields {unknown}.")
-        values.update(overrides)
-        return cls(**values)
+        values = {**record.table_1, **record.text, **({} if paper else record.package)}
+        return cls(**_without_ignored(values, overrides))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -349,10 +333,50 @@ class AIPoLConfig:
             values = dict(values)
             if values.get("model_free") is True:
                 values["q_tail"] = values.get("tail", 0)
-            ignored = _planner_fields() if values.get("model_free") is True else Q_FIELDS
-            for name in ignored:
-                values.pop(name, None)
+            values = _without_ignored(values, {})
         return cls(**values)
+
+
+def _ignored(config: Any) -> list[tuple[str, str]]:
+    """(field, why) for each field ``config`` sets away from its default that the agent would
+    ignore (the rules of `_IGNORED`, the planner fields in a model-free agent, the fields of
+    the planners not chosen)."""
+    rules = list(_IGNORED)
+    rules += [(f, "model_free", lambda c: c.model_free, "a model-free agent plans nothing")
+              for f in _planner_fields()]
+    used = PLANNERS[config.planner].fields if config.planner in PLANNERS else ()
+    rules += [(f, "planner", lambda c: True, "that planner does not read it")
+              for e in PLANNERS.values() for f in e.fields if f not in used]
+    found = []
+    for name, other, ignored, why in rules:
+        default = _default(name)
+        value = getattr(config, name)
+        if value != default and ignored(config):
+            found.append((name, f"{name}={value!r} with {other}={getattr(config, other)!r} "
+                                f"({why}; leave {name} at {default!r})"))
+    return found
+
+
+def _default(name: str) -> Any:
+    field = AIPoLConfig.__dataclass_fields__[name]
+    return field.default_factory() if callable(field.default_factory) else field.default
+
+
+def _without_ignored(values: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``values`` with ``overrides``, less the values (not the overrides) the agent would
+    ignore: a record's defaults yield to what is asked, and never trip over each other."""
+    values = {**values, **overrides}
+    names = [f.name for f in dataclasses.fields(AIPoLConfig)]
+    while True:
+        probe = types.SimpleNamespace(**{n: values.get(n, _default(n)) for n in names})
+        try:
+            dropped = [n for n, _ in _ignored(probe) if n not in overrides and n in values]
+        except (TypeError, AttributeError):  # an invalid value: AIPoLConfig names it
+            return values
+        if not dropped:
+            return values
+        for name in dropped:
+            del values[name]
 
 
 def defaults_of(domain: str, task: str | None = None) -> Defaults:

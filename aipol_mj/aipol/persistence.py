@@ -24,7 +24,7 @@ import numpy as np
 from dm_control.rl import control
 
 from aipol_mj import suite
-from aipol_mj.ranking import Ranker, restore_ranker
+from aipol_mj.ranking import Ranker, ranker_name, restore_ranker
 
 FORMAT = "aipol_mj.AIPoL"
 FORMAT_VERSION = 1
@@ -117,11 +117,10 @@ def write(
     metadata: dict[str, Any],
     arrays: dict[str, np.ndarray],
     rankers: dict[str, Ranker],
-    ranker_names: dict[str, str],
 ) -> Path:
     """Writes an agent file; ``.npz`` is appended to ``path`` when missing.
 
-    ``ranker_names`` gives each ranker's registered name (``aipol_mj.ranking.RANKERS``).
+    Each ranker is saved under its registered name (``aipol_mj.ranking.RANKERS``).
     """
     path = Path(path)
     if path.is_dir():
@@ -134,7 +133,7 @@ def write(
     ranker_metadata = {}
     for name, ranker in rankers.items():
         ranker_metadata[name], ranker_arrays = _ranker_parts(name, ranker)
-        ranker_metadata[name]["class"] = ranker_names[name]
+        ranker_metadata[name]["class"] = ranker_name(ranker)
         arrays.update(ranker_arrays)
     document = {
         "format": FORMAT,

@@ -103,6 +103,31 @@ PLANNERS: dict[str, PlannerEntry] = {
 }
 
 
+def noise_horizon(config: Any) -> int:
+    """Control steps the noise draws of ``config``'s planner must cover."""
+    entry = planner_entry(config.planner)
+    return entry.horizon(entry.parameters(config))
+
+
+def build_planner(
+    config: Any,
+    model: TransitionModel,
+    value: Scorer,
+    features: StateFeatures,
+    actions: np.ndarray,
+    noise: np.ndarray | None,
+) -> Planner:
+    """``config.planner`` (an ``AIPoLConfig``'s) built on this problem."""
+    try:
+        neutral = neutral_action(actions)
+    except ValueError:  # no all-zero action: a planner that needs one says so
+        neutral = None
+    entry = planner_entry(config.planner)
+    return entry.build(PlanningProblem(
+        model, value, features, actions, neutral, noise, entry.parameters(config)
+    ))
+
+
 def planner_entry(name: Any) -> PlannerEntry:
     """The entry registered as ``name``, or a ValueError naming the registered ones."""
     if not isinstance(name, str) or name not in PLANNERS:

@@ -39,6 +39,7 @@ import numpy as np
 from dm_env import specs
 
 from aipol_mj.model import Prediction
+from aipol_mj.suite.bicycle import displacement_noise
 
 DT = 0.01  # s
 _V = 10.0 / 3.6
@@ -53,7 +54,7 @@ _I_DV = 1.5 * _M_D * _R**2
 _I_DL = 0.5 * _M_D * _R**2
 _MAX_HANDLEBAR = 80.0 / 180.0 * np.pi
 MAX_TILT = np.pi / 15
-_TORQUE, _DISPLACEMENT, _NOISE = 2.0, 0.02, 0.02
+_TORQUE, _DISPLACEMENT = 2.0, 0.02
 _RANDOM_BOX = np.array([0.05, 0.1, 0.05, 0.2])  # the suite's 'random' start half-widths
 _DEFAULT_TIME_LIMIT = 30_000 * DT
 
@@ -151,8 +152,7 @@ class Balance:
         return self._actions
 
     def sample_noise(self, size: int | tuple[int, ...] = ()) -> np.ndarray:
-        size = (size,) if isinstance(size, int) else tuple(size)
-        return self.random.uniform(-_NOISE, _NOISE, size + (1,))
+        return displacement_noise(self.random, size)  # the suite bicycle's noise
 
     def control(self, actions: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
         """(..., 2) torque and noisy displacement d + w for actions (..., 2)."""

@@ -69,6 +69,14 @@ _SENSORS = collections.OrderedDict(
 )
 
 
+def displacement_noise(
+    random: np.random.RandomState, size: int | tuple[int, ...] = ()
+) -> np.ndarray:
+    """The rider's noisy displacement: uniform in +-0.02 m per step, shape (*size, 1)."""
+    size = (size,) if isinstance(size, int) else tuple(size)
+    return random.uniform(-_NOISE, _NOISE, size + (1,))
+
+
 def get_model_and_assets() -> tuple[str, dict[str, bytes]]:
     """Returns the MJCF text of the domain and its included assets."""
     return common.read_model("bicycle.xml"), common.assets()
@@ -393,8 +401,7 @@ class Balance(common.DiscreteActionTask):
     # Controls and noise -------------------------------------------------------------------
 
     def sample_noise(self, size: int | tuple[int, ...] = ()) -> np.ndarray:
-        size = (size,) if isinstance(size, int) else tuple(size)
-        return self.random.uniform(-_NOISE, _NOISE, size + (1,))
+        return displacement_noise(self.random, size)
 
     def control(self, actions: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
         """Returns ``data.ctrl`` (..., 3): torque, rider target d + noise, drive spin rate."""
