@@ -72,27 +72,16 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
-    needed, limit = _memory_estimate(config, env), _memory_limit()
+    needed = config.memory_estimate(
+        len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task)
+    )
+    limit = _memory_limit()
     if needed > limit:
         raise ValueError(
             f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
             f"{limit / 2**30:.3g} GiB; lower noise_samples, n_cds, cd_length or q_transitions."
         )
     return int(seed)
-
-
-def _memory_estimate(config: AIPoLConfig, env: control.Environment) -> int:
-    """Bytes the largest arrays of `fit` and of the planner take, roughly (float64)."""
-    obs_dim = len(flat_observation(env))
-    n_actions = len(env.task.actions)
-    rows = config.n_cds * config.cd_length * (2 if config.cd_mirror else 1) * obs_dim
-    if config.model_free:
-        rows += 3 * config.q_transitions * obs_dim
-    else:
-        noise = config.noise_samples * noise_horizon(config) * protocol.noise_dim(env.task)
-        # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
-        rows += noise * (1 + n_actions ** config.lookahead)
-    return 8 * rows
 
 
 def _memory_limit() -> int:
@@ -364,7 +353,7 @@ class AIPoL:
                 "show this observation; call agent.bind(env) with the env that produced it, or "
                 "pass state=TransitionModel(env).get_state()."
             )
-        return self._planner(self._model.get_state())
+        return self.act_now()
 
     def policy(self, time_step) -> np.ndarray:
         """A dm_control policy: ``time_step`` -> action (a row of ``task.actions``)."""

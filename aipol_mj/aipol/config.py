@@ -26,7 +26,7 @@ from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.aipol.feature_maps import FEATURE_MAPS
 from aipol_mj.aipol.features import FEATURE_UNITS
 from aipol_mj.aipol.params import Flag, Integer, Options, Real, Text, check_table
-from aipol_mj.aipol.planners import PLANNERS, planner_entry
+from aipol_mj.aipol.planners import PLANNERS, noise_horizon, planner_entry
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
 
@@ -281,6 +281,18 @@ class AIPoLConfig:
                 f"{self.q_episode_length!r}."
             )
         self._check_used()
+
+    def memory_estimate(self, obs_dim: int, n_actions: int, noise_dim: int) -> int:
+        """Bytes the largest arrays of ``fit`` and of the planner take, roughly (float64),
+        on a task of these sizes."""
+        rows = self.n_cds * self.cd_length * (2 if self.cd_mirror else 1) * obs_dim
+        if self.model_free:
+            rows += 3 * self.q_transitions * obs_dim
+        else:
+            noise = self.noise_samples * noise_horizon(self) * noise_dim
+            # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
+            rows += noise * (1 + n_actions**self.lookahead)
+        return 8 * rows
 
     def _check_used(self) -> None:
         """The cross-field check: one ValueError naming every field the agent would ignore."""

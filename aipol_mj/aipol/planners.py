@@ -1,85 +1,25 @@
-"""The planner protocol and registry: how pi_U turns U and the known model into an action.
+"""The planners of pi_U, by name (``AIPoLConfig.planner``).
 
-A planner is built once per bound env from a `PlanningProblem` (U, the transition model, the
-task's actions, the fixed noise draws, its own parameters) and is then called with a
-``TransitionModel.get_state()`` vector for the index of the action to take. A new planner
-is one class and one `PLANNERS` entry: the entry names the ``AIPoLConfig`` fields it reads
-(``fields``), declares its own ``planner_options`` with a constraint each (``options``,
-`aipol_mj.aipol.params`), and gives the horizon its noise draws must cover. The config
-refuses the fields and options of every other planner (``AIPoLConfig``'s cross-field check).
+A new planner is one class following `aipol_mj.aipol.planning.Planner`, built from a
+`PlanningProblem`, and one `PlannerEntry` here. The config refuses the fields and options of
+every planner but the one it names (``AIPoLConfig``'s cross-field check).
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable, Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-from aipol_mj.aipol import params
 from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.planning import Planner, PlannerEntry, PlanningProblem
 from aipol_mj.aipol.policies import ValueGreedyPolicy, branch_horizon
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite.environment import neutral_action
 
-
-@runtime_checkable
-class Planner(Protocol):
-    """pi_U: a ``TransitionModel.get_state()`` vector -> the index of a row of the actions."""
-
-    def __call__(self, state: np.ndarray) -> int: ...
-
-
-@dataclasses.dataclass(frozen=True)
-class PlanningProblem:
-    """What a planner is built from.
-
-    Attributes:
-      model: The bound env's transition model (``predict`` and ``branches``: batched
-        rollouts of action-index sequences, with ``final_only`` the last step of each).
-      value: U on feature rows (B, dim) -> (B,).
-      features: Flat observations -> the feature rows U reads.
-      actions: (n_actions, action_dim) the task's action set.
-      neutral: Index of its all-zero row (the neutral action), or None.
-      noise: Eq. 6's fixed draws of the task noise (k, horizon, noise_dim), or None.
-      params: The planner's parameters: its ``fields`` of the config and its options.
-    """
-
-    model: TransitionModel
-    value: Scorer
-    features: StateFeatures
-    actions: np.ndarray
-    neutral: int | None
-    noise: np.ndarray | None
-    params: Mapping[str, Any]
-
-
-@dataclasses.dataclass(frozen=True)
-class PlannerEntry:
-    """One registered planner.
-
-    Attributes:
-      build: `PlanningProblem` -> `Planner`.
-      horizon: The planner's parameters -> control steps its noise draws must cover.
-      fields: The ``AIPoLConfig`` fields it reads.
-      options: Its ``planner_options``: name -> (default, constraint).
-    """
-
-    build: Callable[[PlanningProblem], Planner]
-    horizon: Callable[[Mapping[str, Any]], int]
-    fields: tuple[str, ...] = ()
-    options: Mapping[str, tuple[Any, params.Constraint]] = dataclasses.field(
-        default_factory=dict
-    )
-
-    def parameters(self, config: Any) -> dict[str, Any]:
-        """Its ``fields`` of ``config`` and its options (defaults filled in)."""
-        values = {name: getattr(config, name) for name in self.fields}
-        values.update({name: default for name, (default, _) in self.options.items()})
-        values.update(config.planner_options)
-        return values
+__all__ = ["PLANNERS", "Planner", "PlannerEntry", "PlanningProblem", "build_planner",
+           "noise_horizon", "planner_entry"]
 
 
 def _greedy(problem: PlanningProblem) -> ValueGreedyPolicy:

@@ -53,7 +53,7 @@ class ValueGreedyPolicy:
     continuations of each first action. With ``hold`` L > 1 every action of a sequence is
     held for L control steps (the commitment to an action over a sequence of time-steps of
     Sec. 5), so a branch spans l * L steps at the cost of |A|^l branches; the failure ranking
-    below then sees L times further (``aipol_mj.aipol.config`` has the bicycle's figures). Every
+    below then sees L times further (``docs/deviations.md`` has the bicycle's figures). Every
     branch (|A|^l sequences x k draws) goes to ``model.predict`` in one batched call.
 
     With ``tail`` T > 0 each branch goes on for T more control steps of one fixed action
