@@ -50,13 +50,23 @@ def validate_number(
         valid = f"be a finite number{unit}"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must {valid}, got {value!r}.")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float range, such as 10**400
+        raise ValueError(
+            f"{name} must {valid}, got an integer of about {_digits(value)} digits."
+        ) from None
     if math.isnan(number) or (math.isinf(number) and not allow_inf):
         raise ValueError(f"{name} must {valid}, got {value!r}.")
     too_low = low is not None and (number <= low if low_open else number < low)
     if too_low or (high is not None and number > high):
         raise ValueError(f"{name} must {valid}, got {value!r}.")
     return number
+
+
+def _digits(value: numbers.Integral) -> int:
+    """Decimal digits of a big int, about (str() refuses ints beyond 4,300 digits)."""
+    return int(int(value).bit_length() * math.log10(2)) + 1
 
 
 def validate_bool(name: str, value: Any) -> bool:

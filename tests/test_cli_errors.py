@@ -241,3 +241,9 @@ def test_summary_table_counts_diverged_runs():
     summary = {"runs": 3, "successes": 1, "diverged": 1, "steps": None}
     assert "diverged (failed runs)       1 / 3" in cli.format_summary(summary)
     assert "diverged" not in cli.format_summary({"runs": 1, "successes": 1, "diverged": 0})
+
+
+def test_a_task_kwarg_beyond_float_range_is_a_message():
+    with mock.patch.object(AIPoL, "fit", _fail):
+        _refused(["evaluate", "mountain_car", "--runs", "1", "--task-kwarg",
+                  f"friction={10**400}"], "friction must lie in [0.0, 0.05]")

@@ -151,3 +151,36 @@ def test_the_command_line_trains_on_a_dm_control_task(tmp_path, capsys):
     assert AIPoL.load(out).env.task.name == ("dm_control/pendulum", "swingup")
     assert main(["train", "dm_control/pendulum", "--out", str(out)]) == 2
     assert "needs --task; valid: swingup" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "actions, word",
+    [([[np.nan], [0.0]], "NaN"), ([[True], [False]], "bool"), (np.empty((0, 1)), "(0, 1)"),
+     ([[10**400], [0]], "object"), ([[0.5, 0.5]], "(1, 2)")],
+)
+def test_bad_action_sets_are_refused(actions, word):
+    with pytest.raises(ValueError, match="non-empty") as caught:
+        suite.load("dm_control/cartpole", "swingup", task_kwargs={"actions": actions})
+    assert word in str(caught.value)
+
+
+def test_the_random_state_is_the_inner_tasks():
+    env = suite.load("dm_control/cartpole", "swingup", task_kwargs={"random": 0})
+    replaced = np.random.RandomState(7)
+    env.task._random = replaced  # as shimmy reseeds a dm_control task
+    assert env.task.inner.random is replaced and env.task.random is replaced
+
+
+@pytest.mark.parametrize("name, task", suite.DM_CONTROL_TASKS)
+def test_shimmy_seeds_the_start_and_passes_check_env(name, task):
+    shimmy = pytest.importorskip("shimmy")
+    from gymnasium.utils.env_checker import check_env
+
+    env = shimmy.DmControlCompatibilityV0(suite.load(name, task))
+    check_env(env, skip_render_check=True)  # its determinism check: reset(seed) twice
+
+    def start(seed):
+        return np.concatenate([np.ravel(v) for v in env.reset(seed=seed)[0].values()])
+
+    np.testing.assert_array_equal(start(3), start(3))
+    assert not np.array_equal(start(3), start(4))

@@ -92,3 +92,24 @@ def test_fit_gives_an_error_or_finite_scores(n, d, exponent, poison, kernel, gam
         at_zero = ranker.C * ranker.n_pairs_
         assert np.ptp(scores) > 0 or ranker.objective_ - ranker.duality_gap_ >= (
             (1 - ranker.tol) * at_zero - 1e-12)
+
+
+@pytest.mark.parametrize("name", ["C", "gamma", "tol"])
+def test_ints_beyond_float_range_name_the_parameter(name):
+    X = np.random.default_rng(0).normal(size=(10, 2))
+    with pytest.raises(ValueError, match=f"^{name} must be a positive finite number"):
+        RankSVM(**{name: 10**400}).fit(X, -np.arange(10))
+
+
+def test_groups_of_mixed_labels_or_two_columns_are_refused():
+    X, y = np.random.default_rng(0).normal(size=(20, 2)), -np.arange(20)
+    with pytest.raises(ValueError, match="one comparable kind.*NoneType, str"):
+        RankSVM().fit(X, y, groups=[None] * 10 + ["a"] * 10)
+    with pytest.raises(ValueError, match=r"groups must be 1-D.*\(10, 2\)"):
+        RankSVM().fit(X, y, groups=np.zeros((10, 2)))  # 20 labels, but not one per sample
+
+
+def test_sample_weights_whose_total_overflows_are_refused():
+    X = np.random.default_rng(0).normal(size=(4, 2))
+    with pytest.raises(ValueError, match="total sample_weight overflows"):
+        RankSVM().fit_pairs(X, [[0, 1], [2, 3]], sample_weight=[1e308, 1e308])

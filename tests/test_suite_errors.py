@@ -164,3 +164,16 @@ def test_dm_control_tasks_check_their_arguments(kwargs, environment_kwargs, word
     with pytest.raises(ValueError) as caught:
         suite.load(domain, task, task_kwargs=kwargs, environment_kwargs=environment_kwargs)
     _check_one_line(caught.value, word)
+
+
+@pytest.mark.parametrize(
+    "domain, task, key",
+    [("mountain_car", "climb", "friction"), ("mountain_car", "climb", "time_limit"),
+     ("bicycle", "balance", "speed"), ("pendulum", "swingup", "time_limit"),
+     ("dm_control/cartpole", "swingup", "time_limit")],
+)
+def test_ints_beyond_float_range_name_the_argument(domain, task, key):
+    with pytest.raises(ValueError) as caught:
+        suite.load(domain, task, task_kwargs={key: 10**400})
+    _check_one_line(caught.value, key)
+    assert "digits" in str(caught.value)

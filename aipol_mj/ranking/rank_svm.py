@@ -87,11 +87,27 @@ def median_gamma(X: np.ndarray, random_state=None, max_samples: int = 1000) -> f
 def _pair_index(y, groups, n: int) -> PairIndex:
     y = check_array(y, ensure_2d=False, dtype=np.float64, input_name="y").ravel()
     if groups is not None:
-        groups = np.asarray(groups).ravel()
+        groups = _group_codes(groups)
         check_consistent_length(y, groups)
     if y.shape[0] != n:
         raise ValueError(f"y has {y.shape[0]} values but there are {n} samples.")
     return PairIndex(y, groups)
+
+
+def _group_codes(groups) -> np.ndarray:
+    """Integer codes of group labels, one per sample; a clear error for labels that cannot
+    be compared (None beside strings) or a 2-D array (never silently flattened)."""
+    groups = np.asarray(groups)
+    if groups.ndim != 1:
+        raise ValueError(f"groups must be 1-D, one label per sample, got shape {groups.shape}.")
+    try:
+        return np.unique(groups, return_inverse=True)[1].astype(np.int64).ravel()
+    except TypeError:
+        kinds = sorted({type(g).__name__ for g in groups})
+        raise ValueError(
+            f"groups must be labels of one comparable kind (ints, or strings), got a mix of "
+            f"{', '.join(kinds)}."
+        ) from None
 
 
 def pair_accuracy(y, scores, groups=None) -> float:
@@ -210,8 +226,14 @@ class RankSVM(BaseEstimator):
 
     def _check_params(self) -> None:
         def positive(name, value):
-            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
-                    or not np.isfinite(value) or value <= 0):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
+            try:
+                number = float(value)
+            except OverflowError:  # an int beyond float range, such as 10**400
+                raise ValueError(f"{name} must be a positive finite number, got an integer "
+                                 "beyond float range.") from None
+            if not np.isfinite(number) or number <= 0:
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
 
         positive("C", self.C)
@@ -363,9 +385,15 @@ class RankSVM(BaseEstimator):
              else check_array(sample_weight, ensure_2d=False, dtype=np.float64).ravel())
         if s.shape[0] != hi.size:
             raise ValueError(f"sample_weight has {s.shape[0]} values for {hi.size} pairs.")
-        if np.any(s < 0) or not np.any(s > 0):
-            raise ValueError("sample_weight must be non-negative, with a positive entry.")
+        if not np.isfinite(s).all() or np.any(s < 0) or not np.any(s > 0):
+            raise ValueError("sample_weight must be finite and non-negative, with a positive "
+                             "entry.")
         C = float(self.C)
+        with np.errstate(over="ignore"):
+            total = C * float(s.sum())
+        if not np.isfinite(total):
+            raise ValueError(f"C times the total sample_weight overflows float64 (C={C:g}, "
+                             f"weights up to {s.max():.3g}); rescale sample_weight or lower C.")
         self.n_pairs_ = float(s.sum())
         with _one_blas_thread():
             Phi, proj = self._features(X)

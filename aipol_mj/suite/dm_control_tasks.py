@@ -118,6 +118,24 @@ def default_actions(action_spec) -> np.ndarray:
     return np.array(list(itertools.product(*levels)), dtype=float)
 
 
+def _action_rows(actions, spec) -> np.ndarray:
+    """``actions`` as (n_actions, action_dim) floats, or a ValueError naming what is valid."""
+    width = int(np.prod(spec.shape))
+    valid = f"actions must be a non-empty (n_actions, {width}) array of finite numbers"
+    try:
+        rows = np.array(actions)
+    except ValueError:  # ragged
+        raise ValueError(f"{valid}, got ragged rows.") from None
+    if rows.dtype.kind not in "iuf":  # booleans, strings and objects are not controls
+        raise ValueError(f"{valid}, got {rows.dtype} values.")
+    rows = rows.astype(float)
+    if rows.ndim != 2 or rows.shape[1:] != (width,) or rows.shape[0] == 0:
+        raise ValueError(f"{valid}, got shape {rows.shape}.")
+    if not np.isfinite(rows).all():
+        raise ValueError(f"{valid}, got NaN or inf.")
+    return rows
+
+
 class AIPoLTask(base.Task):
     """A dm_control task, unchanged, with a discrete action set and a ``'target'`` start.
 
@@ -149,17 +167,13 @@ class AIPoLTask(base.Task):
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
         symmetry: np.ndarray | None = None,
     ) -> None:
+        self.inner = task  # first: the random state below is the inner task's
         super().__init__(random=task.random)
-        self.inner = task
         self.target = target
         self.start = validate_choice("start", start, self.STARTS)
         self.name = name
         spec = task.action_spec(physics)
-        actions = default_actions(spec) if actions is None else np.array(actions, dtype=float)
-        if actions.ndim != 2 or actions.shape[1:] != tuple(np.atleast_1d(spec.shape)):
-            raise ValueError(
-                f"actions must have shape (n_actions, {spec.shape[0]}), got {actions.shape}."
-            )
+        actions = default_actions(spec) if actions is None else _action_rows(actions, spec)
         if np.any(actions < spec.minimum) or np.any(actions > spec.maximum):
             raise ValueError(
                 f"actions must lie in the action spec's range [{spec.minimum}, {spec.maximum}]."
@@ -183,6 +197,16 @@ class AIPoLTask(base.Task):
     def actions(self) -> np.ndarray:
         """The discrete action set, shape (n_actions, action_dim), in action-spec units."""
         return self._actions
+
+    # The random state is the inner task's own, read and replaced through ``_random`` (as
+    # shimmy's DmControlCompatibilityV0 reseeds a task): one generator, the inner task's.
+    @property
+    def _random(self) -> np.random.RandomState:
+        return self.inner._random
+
+    @_random.setter
+    def _random(self, value: np.random.RandomState) -> None:
+        self.inner._random = value
 
     noise_dim = 0
 
