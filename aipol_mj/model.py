@@ -9,12 +9,18 @@ Python per physics step), and reads the observations from the same MJCF sensors 
 Why MuJoCo's full integration state: ``physics.get_state()`` holds qpos, qvel and act only,
 while the next step also depends on time, the constraint solver's warm start and the controls
 (dm_control issues #64 and #65). `get_state` saves ``mjSTATE_INTEGRATION``, all of it.
+
+Both of dm_control's steps are modelled: the legacy step (the default) reads observations of
+the state reached, ``legacy_step=False`` reads them after ``mj_step``, whose derived quantities
+(sensors, body positions) are those of the state before its last physics step. A model may be
+shared by threads: its calls run one at a time.
 """
 
 from __future__ import annotations
 
 import numbers
 import os
+import threading
 from typing import NamedTuple
 
 import mujoco
@@ -106,6 +112,32 @@ class StateObservation:
             observations[row] = flatten_observation(self._task.get_observation(self._physics))
         return observations.reshape(states.shape[:-1] + (self.size,))
 
+    def by_stepping(self, states: np.ndarray, ctrl: np.ndarray, n_sub: int) -> np.ndarray:
+        """Flat observations (B, H, size) of branches stepped here with ``mj_step``, as
+        dm_control's non-legacy step reads them: from what ``mj_step`` leaves in MjData,
+        which depends on the integrator (RK4's last stage) and that no rollout records.
+
+        Args:
+          states: (B, nstate) ``mjSTATE_INTEGRATION`` start of each branch.
+          ctrl: (B, H * n_sub) controls of each physics step.
+        """
+        batch, horizon = len(ctrl), ctrl.shape[1] // n_sub
+        observations = np.empty((batch, horizon, self.size))
+        model, data = self._model, self._data
+        data.warning.number[:] = 0
+        for branch in range(batch):
+            mujoco.mj_setState(model, data, states[branch], INTEGRATION_STATE)
+            for k in range(horizon):
+                for step in range(k * n_sub, (k + 1) * n_sub):
+                    data.ctrl[:] = ctrl[branch, step]
+                    mujoco.mj_step(model, data)
+                observations[branch, k] = flatten_observation(
+                    self._task.get_observation(self._physics)
+                )
+        if data.warning.number[_DIVERGENCE_WARNINGS].any():
+            observations[:] = np.nan  # the caller raises PhysicsError
+        return observations
+
 
 class TransitionModel:
     """Exact, batched model of a suite environment's transitions.
@@ -122,6 +154,10 @@ class TransitionModel:
         ``noise_dim`` and ``sensor_observation``.
       nthread: Threads for large batches (default: the CPU count); small batches run on the
         calling thread.
+
+    Threads may share a model: its rollout buffers and MjData are used by one call at a time
+    (a lock), so concurrent calls give the serial results. The env itself (``set_state``,
+    ``env.step``) is not guarded: one thread at a time should drive it.
     """
 
     def __init__(self, env: control.Environment, nthread: int | None = None) -> None:
@@ -139,6 +175,10 @@ class TransitionModel:
         self._model = env.physics.model.ptr
         self._data = env.physics.data.ptr
         self.n_sub_steps = n_sub_steps(env)
+        # dm_control's Environment sets it on the physics (True unless legacy_step=False).
+        self.legacy_step = bool(getattr(env.physics, "legacy_step", True))
+        # One call at a time: the rollout buffers, MjData and StateObservation are shared.
+        self._lock = threading.Lock()
         if hasattr(task, "sensor_observation"):
             self.observation_map = task.sensor_observation(env.physics)
         else:
@@ -251,8 +291,10 @@ class TransitionModel:
         # Each control step holds its ctrl for n_sub_steps physics steps. With sensors, one more
         # step at the end: a rollout records the sensors computed at the start of each step,
         # i.e. those of the state before it, so those of the state after step k appear at k + 1.
+        # (The non-legacy step reads them after mj_step: those of the state before its last
+        # physics step, at k, and no step is added.)
         ctrl = np.repeat(ctrl, self.n_sub_steps, axis=1)
-        if isinstance(self.observation_map, SensorObservation):
+        if isinstance(self.observation_map, SensorObservation) and self.legacy_step:
             ctrl = np.concatenate([ctrl, ctrl[:, -1:]], axis=1)
         ctrl = np.ascontiguousarray(ctrl, dtype=float)
         return Branches(self, ctrl, horizon, final_only)
@@ -339,12 +381,25 @@ class Branches:
         batch = len(ctrl)
         if state.ndim == 2 and state.shape[0] != batch:
             raise ValueError(f"{state.shape[0]} states given for {batch} action sequences.")
+        with owner._lock:
+            return self._predict_locked(state, ctrl, batch)
+
+    def _predict_locked(self, state: np.ndarray, ctrl: np.ndarray, batch: int) -> Prediction:
+        owner = self._owner
         owner.predicted_steps += batch * self.horizon
         if batch == 0 or self.horizon == 0:
             steps = min(self.horizon, 1) if self.final_only else self.horizon
             empty = np.zeros((batch, steps), dtype=bool)
             observations = np.empty((batch, steps, owner.observation_size))
             return Prediction(observations, empty, empty.copy())
+        if not (self._by_sensors or owner.legacy_step):
+            states = np.broadcast_to(state, (batch, owner.nstate))
+            observations = owner.observation_map.by_stepping(states, ctrl, owner.n_sub_steps)
+            if not np.isfinite(observations).all():
+                raise control.PhysicsError(
+                    "The physics diverged in a predicted branch (bad qpos, qvel or qacc)."
+                )
+            return self._outcome(observations)
         models, runner, datas, initial_state, warmstart, sensors_out, states_out = (
             self._buffers_for(batch)
         )
@@ -364,8 +419,12 @@ class Branches:
             skip_checks=True,
         )
         n_sub = owner.n_sub_steps
+        # The legacy step's observation after control step k is that of the state reached,
+        # (k + 1) n_sub; the non-legacy one's, that of the state one physics step before
+        # (sensors are computed at the start of mj_step, RK4's stages skip them).
+        first = n_sub if owner.legacy_step else n_sub - 1
         if self._by_sensors:
-            raw = sensors_out[:, n_sub::n_sub]
+            raw = sensors_out[:, first::n_sub]
         else:  # the state after each control step
             raw = states_out[:, n_sub - 1 :: n_sub]
             if self.final_only:
@@ -379,7 +438,10 @@ class Branches:
             observations = owner.observation_map.flat(raw)
         else:
             observations = owner.observation_map.of_states(raw)
-        task = owner.task
+        return self._outcome(observations)
+
+    def _outcome(self, observations: np.ndarray) -> Prediction:
+        task = self._owner.task
         goal = np.logical_or.accumulate(task.goal_reached(observations), axis=1)
         failed = np.logical_or.accumulate(task.failed(observations), axis=1)
         if self.final_only:

@@ -147,3 +147,49 @@ def test_final_only_branches_predict_the_last_step(env_and_model):
     assert np.array_equal(last.observations[:, 0], full.observations[:, -1])
     assert np.array_equal(last.goal_reached[:, 0], full.goal_reached[:, -1])
     assert np.array_equal(last.failed[:, 0], full.failed[:, -1])
+
+
+@pytest.mark.parametrize("task", _TASKS, ids="/".join)
+def test_predict_equals_env_step_without_the_legacy_step(task):
+    env = suite.load(*task, task_kwargs={"random": 0, "time_limit": 1e6},
+                     environment_kwargs={"legacy_step": False})
+    env.reset()
+    model = TransitionModel(env)
+    assert not model.legacy_step
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        env.step(env.task.actions[rng.integers(len(env.task.actions))])
+    state = model.get_state()
+    sequences = rng.integers(0, len(env.task.actions), size=(3, 20))
+    predicted = model.predict(state, sequences).observations
+    for sequence, observations in zip(sequences, predicted, strict=True):
+        assert np.array_equal(_replay(env, model, state, sequence), observations)
+    final = model.branches(sequences, final_only=True).predict(state).observations
+    assert np.array_equal(final[:, 0], predicted[:, -1])
+
+
+def test_threads_sharing_a_model_get_the_serial_predictions():
+    import threading
+
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    env.reset()
+    model = TransitionModel(env)
+    rng = np.random.default_rng(0)
+    states, sequences = [], rng.integers(0, 3, size=(300, 3, 50))
+    for _ in range(300):
+        env.step(env.task.actions[rng.integers(3)])
+        states.append(model.get_state())
+    serial = [model.predict(s, q).observations for s, q in zip(states, sequences, strict=True)]
+    results: dict[int, list] = {}
+
+    def work(thread: int) -> None:
+        results[thread] = [model.predict(s, q).observations
+                           for s, q in zip(states, sequences, strict=True)]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for thread in range(2):
+        assert all(np.array_equal(a, b) for a, b in zip(results[thread], serial, strict=True))
