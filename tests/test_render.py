@@ -88,3 +88,40 @@ def test_missing_gl_context_says_what_to_set(tmp_path):
     )
     assert result.returncode != 0
     assert "MUJOCO_GL=egl" in result.stderr and "libegl1" in result.stderr
+
+
+_LAZY_GL = """
+import os, sys
+def loaded():
+    maps = open("/proc/self/maps").read()
+    return sorted(n for n in ("libEGL", "libLLVM", "swrast_dri") if n in maps)
+if sys.argv[1] == "dm_control first":
+    import dm_control.suite
+import aipol_mj
+import gymnasium
+from aipol_mj import render, suite
+from aipol_mj.aipol import AIPoL
+env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+agent = AIPoL.for_domain("mountain_car", n_cds=2, cd_length=20).fit(env, seed=0)
+env.reset()
+agent.act_now()
+gym_env = gymnasium.make("aipol_mj/Pendulum-v0", render_mode="rgb_array")
+gym_env.reset(seed=0)
+print("before", os.environ.get("MUJOCO_GL"), loaded())
+frame = render.render_frame(env, 0, 64, 48)
+print("after", os.environ.get("MUJOCO_GL"), loaded(), frame.std() > 0, gym_env.render().std() > 0)
+"""
+
+
+@pytest.mark.parametrize("order", ["aipol_mj first", "dm_control first"])
+def test_nothing_loads_egl_or_llvm_before_the_first_render(order):
+    # Mesa's LLVM, loaded by EGL at dm_control's import, crashed a later torch/triton import.
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env.update(PYTHONWARNINGS="ignore")
+    result = subprocess.run([sys.executable, "-c", _LAZY_GL, order], capture_output=True,
+                            text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    before, after = result.stdout.strip().splitlines()[-2:]
+    assert before == "before None []"
+    # EGL (here Mesa's, with its LLVM; a GPU's own on a GPU machine) once something renders.
+    assert after.startswith("after None ['libEGL'") and after.endswith("True True")
