@@ -109,3 +109,104 @@ def test_a_held_lock_refuses_the_sweep_and_runs_nothing(tmp_path):
     assert run_sweep(experiment, db, workers=1, progress=False).executed == 1
     # The lock is released after a sweep, so sweeps one after another share the file.
     assert run_sweep(experiment, db, workers=1, progress=False).skipped == 1
+
+
+def test_a_planted_symlink_lock_is_refused_and_its_target_kept(tmp_path):
+    victim, db = tmp_path / "victim", tmp_path / "sweep.sqlite"
+    victim.write_text("precious\n")
+    Path(f"{db}.lock").symlink_to(victim)
+    experiment = Experiment("quick", quick_run, [{"x": 3}], seeds=[0])
+    with pytest.raises(ValueError, match="is a symbolic link"):
+        run_sweep(experiment, db, workers=1, progress=False)
+    assert victim.read_text() == "precious\n"
+    Path(f"{db}.lock").unlink()
+    os.link(victim, f"{db}.lock")  # a hard link would be truncated as well
+    with pytest.raises(ValueError, match="is a hard link"):
+        run_sweep(experiment, db, workers=1, progress=False)
+    assert victim.read_text() == "precious\n"
+
+
+def test_the_lock_file_is_removed_when_the_sweep_ends(tmp_path):
+    db = tmp_path / "sweep.sqlite"
+    experiment = Experiment("quick", quick_run, [{"x": 3}], seeds=[0])
+    assert run_sweep(experiment, db, workers=1, progress=False).executed == 1
+    assert not Path(f"{db}.lock").exists()
+    with SweepLock(db):
+        assert Path(f"{db}.lock").read_text().startswith(f"pid {os.getpid()} on ")
+    assert not Path(f"{db}.lock").exists()
+
+
+def test_fifty_first_openers_at_once_share_one_schema(tmp_path):
+    import threading
+
+    for attempt in range(3):
+        db = tmp_path / f"fresh-{attempt}.sqlite"
+        barrier, errors = threading.Barrier(50), []
+
+        def open_store(db=db, barrier=barrier, errors=errors) -> None:
+            barrier.wait()
+            try:
+                ResultStore(db).close()
+            except Exception as error:  # noqa: BLE001 - every failure is reported below
+                errors.append(error)
+
+        threads = [threading.Thread(target=open_store) for _ in range(50)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        assert not errors, errors[:3]
+        with ResultStore(db) as store:
+            assert store.records() == []
+
+
+def _database_with_one_row(tmp_path: Path) -> Path:
+    db = tmp_path / "sweep.sqlite"
+    run_sweep(Experiment("quick", quick_run, [{"x": 3}], seeds=[5]), db, workers=1,
+              progress=False)
+    return db
+
+
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        ("UPDATE runs SET result_json = '{\"y\": 1' ", "is corrupt"),
+        ("UPDATE runs SET seed = 'not-a-seed'", "seed 'not-a-seed'"),
+        ("UPDATE runs SET config_json = '[1, 2'", "is corrupt"),
+        ("UPDATE runs SET result_json = '[1]'", "without a JSON object"),
+    ],
+)
+def test_bad_rows_name_the_database_and_the_row(tmp_path, edit, words):
+    import sqlite3
+
+    db = _database_with_one_row(tmp_path)
+    with sqlite3.connect(db) as connection:
+        connection.execute(edit)
+    with ResultStore(db) as store, pytest.raises(ValueError) as caught:
+        store.records()
+        store.done_keys("quick")
+    message = str(caught.value)
+    assert str(db) in message and "'quick'" in message and words in message
+
+
+def test_a_result_lacking_a_field_names_the_database_and_the_row(tmp_path):
+    import sqlite3
+
+    db = _database_with_one_row(tmp_path)
+    with sqlite3.connect(db) as connection:
+        connection.execute("UPDATE runs SET result_json = '{}'")
+    with ResultStore(db) as store:
+        (record,) = store.records()
+    with pytest.raises(ValueError, match=f"{db}: the row .*seed 5.* has no 'y'"):
+        record.result["y"]
+
+
+def test_a_runs_table_of_another_schema_is_refused(tmp_path):
+    import sqlite3
+
+    db = _database_with_one_row(tmp_path)
+    with sqlite3.connect(db) as connection:
+        connection.execute("DROP TABLE runs")
+        connection.execute("CREATE TABLE runs (experiment TEXT, seed INTEGER)")
+    with pytest.raises(ValueError, match=f"{db}: its runs table has the columns"):
+        ResultStore(db)

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import errno
 import json
 import os
 import socket
 import sqlite3
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -49,6 +51,12 @@ CREATE TABLE runs (
 """
 
 
+_COLUMNS = (
+    "experiment", "config_hash", "seed", "config_json", "status", "result_json", "error",
+    "started", "finished", "duration_s", "worker", "version",
+)
+
+
 class DatabaseBusyError(RuntimeError):
     """Another live sweep holds the SQLite file."""
 
@@ -57,9 +65,11 @@ class SweepLock:
     """An exclusive hold on a sweep's SQLite file for one sweep, across processes.
 
     Mechanism: a lock file beside the database, ``<database>.lock``, locked with
-    ``fcntl.flock`` and holding the holder's host and pid. The kernel drops a flock when its
-    holder exits however it ends (SIGKILL included), so a lock file left behind never blocks
-    a rerun; the pid in it only names the holder. SQLite's own locks are not enough: they last
+    ``fcntl.flock`` and holding the holder's host and pid, removed when the sweep ends. The
+    kernel drops a flock when its holder exits however it ends (SIGKILL included), so a lock
+    file left behind never blocks a rerun; the pid in it only names the holder. The file is
+    opened without following links (``O_NOFOLLOW``): a planted link is refused, never written.
+    SQLite's own locks are not enough: they last
     one transaction, and two sweeps interleave their transactions without noticing each other.
     Readers (figures, ``ResultStore.records``) take no lock.
     """
@@ -71,17 +81,27 @@ class SweepLock:
     def acquire(self) -> SweepLock:
         import fcntl
 
-        stream = self.path.open("a+")
-        try:
-            fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            stream.seek(0)
-            holder = stream.read().strip() or "another process"
+        while True:
+            stream = self._open()
+            try:
+                fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                stream.seek(0)
+                holder = stream.read().strip() or "another process"
+                stream.close()
+                raise DatabaseBusyError(
+                    f"{self.path.with_suffix('')} is in use by another sweep ({holder}); wait "
+                    "for it to end, or give this sweep another database file."
+                ) from None
+            # The holder before us removes the file as it releases it: a lock on a file no
+            # longer at the path would hold nothing, so lock the one there now.
+            try:
+                same = os.path.samestat(os.stat(self.path), os.fstat(stream.fileno()))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
             stream.close()
-            raise DatabaseBusyError(
-                f"{self.path.with_suffix('')} is in use by another sweep ({holder}); wait for "
-                "it to end, or give this sweep another database file."
-            ) from None
         stream.seek(0)
         stream.truncate()
         stream.write(f"pid {os.getpid()} on {socket.gethostname()}\n")
@@ -89,8 +109,38 @@ class SweepLock:
         self._stream = stream
         return self
 
+    def _open(self):
+        """The lock file, opened without following a link: a symlink or hard link planted
+        at its path would make the truncation below clobber another file."""
+        flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK
+        try:
+            handle = os.open(self.path, flags, 0o666)
+        except OSError as error:
+            if error.errno == errno.ELOOP:
+                raise ValueError(
+                    f"The lock file {self.path} is a symbolic link; a sweep never follows "
+                    "it. Remove the link (or choose another database file)."
+                ) from None
+            raise
+        info = os.fstat(handle)
+        if not stat.S_ISREG(info.st_mode) or info.st_nlink > 1:
+            os.close(handle)
+            what = "not a plain file" if not stat.S_ISREG(info.st_mode) else "a hard link"
+            raise ValueError(
+                f"The lock file {self.path} is {what}; a sweep writes only its own lock "
+                "file. Remove it (or choose another database file)."
+            )
+        os.set_blocking(handle, True)
+        return os.fdopen(handle, "r+")
+
     def release(self) -> None:
+        """Removes the lock file, then drops the lock: no file names a finished sweep."""
         if self._stream is not None:
+            try:
+                if os.path.samestat(os.stat(self.path), os.fstat(self._stream.fileno())):
+                    os.unlink(self.path)
+            except FileNotFoundError:
+                pass
             self._stream.close()  # closing the file drops the flock
             self._stream = None
 
@@ -108,6 +158,18 @@ def canonical_json(value: Any) -> str:
 
 def _iso(timestamp: float) -> str:
     return datetime.datetime.fromtimestamp(timestamp, datetime.timezone.utc).isoformat()
+
+
+class StoredResult(dict):
+    """A run's result as stored: a dict whose missing key is a ValueError naming the
+    database and row it came from (a row that lacks what its experiment's run returns)."""
+
+    def __init__(self, result: dict, where: str) -> None:
+        super().__init__(result)
+        self._where = where
+
+    def __missing__(self, key):
+        raise ValueError(f"{self._where} is corrupt: its result has no {key!r}.")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,7 +222,22 @@ class ResultStore:
     def _check_or_create(self) -> None:
         try:
             integrity = self._db.execute("PRAGMA quick_check").fetchone()[0]
-            tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
+            # One opener at a time creates the schema: BEGIN IMMEDIATE takes SQLite's write
+            # lock before the tables are read, so two first openers never both create them.
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
+                if not tables and integrity == "ok":
+                    for statement in filter(str.strip, _SCHEMA.split(";")):
+                        self._db.execute(statement)
+                    self._db.executemany(
+                        "INSERT INTO sweep_meta VALUES (?, ?)",
+                        [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION))],
+                    )
+                self._db.commit()
+            except BaseException:
+                self._db.rollback()
+                raise
         except sqlite3.DatabaseError as error:
             raise ValueError(
                 f"{self.path} is not a readable SQLite database ({error}); it may be corrupted or "
@@ -168,14 +245,7 @@ class ResultStore:
             ) from None
         if integrity != "ok":
             raise ValueError(f"{self.path} is a corrupted SQLite database: {integrity}")
-        if not tables:
-            with self._db:
-                self._db.executescript(_SCHEMA)
-                self._db.executemany(
-                    "INSERT INTO sweep_meta VALUES (?, ?)",
-                    [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION))],
-                )
-        else:
+        if tables:
             meta = {}
             if "sweep_meta" in tables:
                 meta = dict(self._db.execute("SELECT key, value FROM sweep_meta"))
@@ -184,11 +254,20 @@ class ResultStore:
                     f"{self.path} is an SQLite database of something else (tables: "
                     f"{', '.join(sorted(tables))}), not an {FORMAT} file; choose another file."
                 )
-            version = int(meta.get("schema_version", "0"))
-            if version > SCHEMA_VERSION:
+            try:
+                version = int(meta.get("schema_version", "0"))
+            except ValueError:
+                version = None
+            if version is None or version > SCHEMA_VERSION:
                 raise ValueError(
-                    f"{self.path} has sweep schema {version}, newer than this aipol_mj's "
-                    f"({SCHEMA_VERSION}); upgrade aipol_mj to read it."
+                    f"{self.path} has sweep schema {meta.get('schema_version')!r}, newer than "
+                    f"this aipol_mj's ({SCHEMA_VERSION}); upgrade aipol_mj to read it."
+                )
+            columns = tuple(row[1] for row in self._db.execute("PRAGMA table_info(runs)"))
+            if columns != _COLUMNS:
+                raise ValueError(
+                    f"{self.path}: its runs table has the columns ({', '.join(columns)}), not "
+                    f"those of an {FORMAT} file ({', '.join(_COLUMNS)}); choose another file."
                 )
         self._db.execute("PRAGMA journal_mode=WAL")
 
@@ -239,7 +318,16 @@ class ResultStore:
             f"SELECT config_hash, seed FROM runs WHERE experiment = ? AND status IN ({marks})",
             (experiment, *statuses),
         )
-        return {(digest, int(seed)) for digest, seed in rows}
+        keys = set()
+        for digest, seed in rows:
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise ValueError(
+                    f"{self.path}: the row ({experiment!r}, {str(digest)[:12]!r}..., seed "
+                    f"{seed!r}) is corrupt: its seed is not an integer; move the file away or "
+                    "delete the row."
+                )
+            keys.add((digest, seed))
+        return keys
 
     def records(self, experiment: str | None = None, status: str | None = None) -> list[RunRecord]:
         """Stored runs, optionally of one experiment and status, ordered by key."""
@@ -264,24 +352,42 @@ class ResultStore:
             counts.setdefault(experiment, {})[status] = count
         return counts
 
-    @staticmethod
-    def _record(row: tuple) -> RunRecord:
+    def _record(self, row: tuple) -> RunRecord:
+        """A row as a `RunRecord`; a ValueError naming the database and the row if it is not
+        one that `record` writes (bit rot, a row written by hand)."""
+        if len(row) != len(_COLUMNS):
+            raise ValueError(f"{self.path}: a row of {len(row)} fields, not {len(_COLUMNS)}.")
         (experiment, digest, seed, config, status, result, error) = row[:7]
         started, finished, duration, worker, version = row[7:]
-        return RunRecord(
-            experiment=experiment,
-            config_hash=digest,
-            seed=int(seed),
-            config=json.loads(config),
-            status=status,
-            result=None if result is None else json.loads(result),
-            error=error,
-            started=started,
-            finished=finished,
-            duration_s=float(duration),
-            worker=worker,
-            version=version,
-        )
+        where = f"{self.path}: the row ({experiment!r}, {str(digest)[:12]!r}..., seed {seed!r})"
+        try:
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise ValueError(f"its seed {seed!r} is not an integer")
+            if status not in STATUSES:
+                raise ValueError(f"its status {status!r} is not one of {STATUSES}")
+            config = json.loads(config)
+            result = None if result is None else json.loads(result)
+            if not isinstance(config, dict):
+                raise ValueError("its config is not a JSON object")
+            if status == "finished" and not isinstance(result, dict):
+                raise ValueError("it is finished without a JSON object as its result")
+            return RunRecord(
+                experiment=experiment,
+                config_hash=digest,
+                seed=seed,
+                config=config,
+                status=status,
+                result=None if result is None else StoredResult(result, where),
+                error=error,
+                started=started,
+                finished=finished,
+                duration_s=float(duration),
+                worker=worker,
+                version=version,
+            )
+        except (ValueError, TypeError) as problem:  # JSONDecodeError is a ValueError
+            raise ValueError(f"{where} is corrupt: {problem}; move the file away or delete "
+                             "the row.") from None
 
     # Lifetime ------------------------------------------------------------------------------
 
