@@ -69,8 +69,8 @@ class SweepLock:
     kernel drops a flock when its holder exits however it ends (SIGKILL included), so a lock
     file left behind never blocks a rerun; the pid in it only names the holder. The file is
     opened without following links (``O_NOFOLLOW``): a planted link is refused, never written.
-    SQLite's own locks are not enough: they last
-    one transaction, and two sweeps interleave their transactions without noticing each other.
+    SQLite's own locks are not enough: they last one transaction, and two sweeps interleave
+    their transactions without noticing each other.
     Readers (figures, ``ResultStore.records``) take no lock.
     """
 
