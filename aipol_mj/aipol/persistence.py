@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj import suite
+from aipol_mj import archive, suite
 from aipol_mj.ranking import RankSVM
 
 FORMAT = "aipol_mj.AIPoL"
@@ -137,17 +136,8 @@ def write(
     encoded = json.dumps(document, sort_keys=True).encode()
     contents = {"metadata": np.frombuffer(encoded, dtype=np.uint8), **arrays}
     contents["sha256"] = np.array(_digest(encoded, arrays))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Written beside the target and renamed, so a crash never leaves half a file behind.
-    handle, temporary = tempfile.mkstemp(suffix=".npz", dir=path.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            np.savez(stream, **contents)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    # Atomic, no stray temporary file, the umask's mode (aipol_mj.archive).
+    return archive.write_npz(path, contents)
 
 
 _NEVER_UNPICKLED = "agent files hold plain arrays and JSON and are never unpickled"
@@ -200,16 +190,10 @@ def read(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, np.ndarray]
         raise ValueError(f"{path}: no such agent file.")
     if not zipfile.is_zipfile(path):
         raise _not_agent(path, f"not an npz archive ({_kind_of_file(path)})")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            contents = {name: data[name] for name in data.files}
-    except ValueError as error:
-        if "pickle" in str(error).lower():  # an object array: pickled Python objects
-            raise _not_agent(path, "it holds arrays of Python objects") from None
-        raise _not_agent(path, "an unreadable npz archive (truncated or corrupt?)") from None
-    except (OSError, EOFError, KeyError, zipfile.BadZipFile, NotImplementedError, RuntimeError):
-        # RuntimeError: an encrypted member; NotImplementedError: an unknown compression.
-        raise _not_agent(path, "an unreadable npz archive (truncated or corrupt?)") from None
+    try:  # sizes and shapes checked from the headers before anything is inflated
+        contents = archive.read_npz(path)
+    except archive.ArchiveError as error:
+        raise _not_agent(path, error.reason) from None
     for reserved in ("metadata", "sha256"):
         if not isinstance(contents.get(reserved), np.ndarray):
             raise _not_agent(path, f"an npz archive without the {reserved!r} array")
