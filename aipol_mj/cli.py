@@ -18,19 +18,24 @@ The scripts of agents/ build their parsers with `experiment_parser` and run with
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
+import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from aipol_mj import experiments, render, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.experiments.evaluation import evaluate, run_trials
+from aipol_mj.experiments.evaluation import iter_episodes, iter_trials, summarize
 from aipol_mj.experiments.sweep import BACKENDS
-from aipol_mj.render import NAMED_POLICIES
+from aipol_mj.render import NAMED_POLICIES, VIDEO_CODECS
 from aipol_mj.reproduce import check_experiments, reproduce
 from aipol_mj.validation import validate_choice, validate_output_file, validate_output_folder
 
@@ -70,11 +75,16 @@ _SEED = _integer(0, 2**32 - 1)
 
 
 def _add_video_parser(subparsers) -> None:
-    parser = subparsers.add_parser("video", help="render an episode of a suite task to MP4")
+    parser = subparsers.add_parser(
+        "video", help="render an episode of a suite task to a video file (MP4, WebM, GIF, ...)"
+    )
     parser.add_argument("domain")
     parser.add_argument("task")
     parser.add_argument("--policy", default="random", choices=NAMED_POLICIES)
-    parser.add_argument("--out", required=True, type=Path, help="MP4 file to write")
+    parser.add_argument(
+        "--out", required=True, type=Path,
+        help=f"video file to write; its extension names the format: {', '.join(VIDEO_CODECS)}",
+    )
     parser.add_argument(
         "--seconds", type=_positive_seconds, default=None,
         help="simulated seconds (default: the whole episode)",
@@ -398,18 +408,48 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised where the command is, so that it can keep its finished work."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    def terminate(signum, frame):
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, terminate)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _write_json(path: Path, document: dict) -> None:
+    """Writes ``document`` to ``path`` and flushes it to the disk: a full disk or a device
+    such as /dev/full fails here, not silently later."""
+    with open(path, "w") as stream:
+        stream.write(json.dumps(document, indent=2))
+        stream.flush()
+        os.fsync(stream.fileno())
+
+
 def _run_evaluate(args: argparse.Namespace) -> int:
     task = _task_name(args.domain, args.task)
-    if args.json is not None:  # before the runs: an unwritable path must cost no work
-        validate_output_file(args.json, "--json file")
     task_kwargs = dict(args.task_kwargs)
     started = time.perf_counter()
+    # Everything is checked before the runs: bad seeds, an unwritable or full --json path.
+    if args.json is not None:
+        validate_output_file(args.json, "--json file")
     if args.agent is None:
-        result = run_trials(
+        records = iter_trials(
             args.domain, task, _config(args), args.runs, seed=args.seed,
-            task_kwargs=task_kwargs, max_steps=args.max_steps, n_jobs=args.jobs, progress=True,
+            task_kwargs=task_kwargs, max_steps=args.max_steps, n_jobs=args.jobs,
         )
-        what = f"{args.runs} runs (one training and one episode each)"
+        what, unit = f"{args.runs} runs (one training and one episode each)", "run"
     else:
         env = suite.load(args.domain, task, task_kwargs={**task_kwargs, "random": args.seed})
         agent = AIPoL.load(args.agent, env=env)
@@ -418,15 +458,34 @@ def _run_evaluate(args: argparse.Namespace) -> int:
                 f"{args.agent} holds a {'model-free' if agent.config.model_free else 'model-based'}"
                 " agent with its own config; drop --model-free/--set or train a new one."
             )
-        result = evaluate(
-            agent, env, args.runs, seed=args.seed, max_steps=args.max_steps, progress=True
-        )
-        result = {"runs": result["episodes"], "summary": result["summary"]}
-        what = f"{args.runs} episodes of {args.agent}"
+        records = iter_episodes(agent, env, args.runs, seed=args.seed, max_steps=args.max_steps)
+        what, unit = f"{args.runs} episodes of {args.agent}", "episode"
+    if args.json is not None:  # what a killed command leaves: no run finished yet
+        try:
+            _write_json(args.json, {"runs": [], "summary": summarize([]), "interrupted": True})
+        except OSError as error:
+            raise ValueError(
+                f"Cannot write the --json file {args.json}: "
+                f"{error.strerror or type(error).__name__}."
+            ) from None
+    finished: list[dict[str, Any]] = []
+    try:
+        with _sigterm_raises():
+            for record in tqdm(records, total=args.runs, desc=f"{args.domain} {unit}s", unit=unit):
+                finished.append(record)
+    except (KeyboardInterrupt, Terminated):
+        records.close()  # stops the runs in flight
+        if args.json is not None:
+            partial = {"runs": finished, "summary": summarize(finished), "interrupted": True}
+            _write_json(args.json, partial)
+            print(f"interrupted: wrote the {len(finished)} finished {unit}s to {args.json}",
+                  file=sys.stderr)
+        raise
+    result = {"runs": finished, "summary": summarize(finished)}
     print(f"AIPoL on {args.domain}/{task}: {what}, {time.perf_counter() - started:.1f} s")
     print(format_summary(result["summary"]))
     if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2))
+        _write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
 
@@ -487,7 +546,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the command; exit status 2 with a one-line message for bad input (argparse's own
-    for a malformed option), 130 when interrupted. Other exceptions are bugs: they propagate."""
+    for a malformed option), 130 when interrupted (Ctrl-C), 143 on SIGTERM (``evaluate``
+    writes its finished runs first). Other exceptions are bugs: they propagate."""
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
@@ -497,6 +557,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"aipol-mj {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"aipol-mj {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
 
 
 def _one_line(error: BaseException) -> str:

@@ -23,6 +23,11 @@ from aipol_mj.validation import validate_choice, validate_number, validate_outpu
 Policy = Callable[..., np.ndarray]
 NAMED_POLICIES = ("random", "neutral")
 MAX_FPS = 50  # videos of faster-stepping tasks keep every k-th frame
+#: Video file extensions, and the codec mediapy's ffmpeg writes each with.
+VIDEO_CODECS = {
+    ".mp4": "h264", ".m4v": "h264", ".mov": "h264", ".mkv": "h264", ".avi": "h264",
+    ".webm": "vp9", ".gif": "gif",
+}
 
 _GL_HELP = (
     "No OpenGL context could be created for off-screen rendering (MUJOCO_GL={backend!r}). "
@@ -116,17 +121,30 @@ def render_episode(
     return np.stack(frames)
 
 
+def video_path(path: str | os.PathLike) -> Path:
+    """``path`` if its extension names a video format ffmpeg writes here (`VIDEO_CODECS`),
+    else a ValueError naming them: ffmpeg chooses the format by the extension alone."""
+    path = Path(path)
+    if path.suffix.lower() not in VIDEO_CODECS:
+        got = f"the extension {path.suffix!r}" if path.suffix else "no extension"
+        raise ValueError(
+            f"The video file {path} has {got}; valid: {', '.join(VIDEO_CODECS)}."
+        )
+    return path
+
+
 def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path:
-    """Writes uint8 frames (T, H, W, 3) to an MP4 at ``path`` with imageio-ffmpeg's ffmpeg."""
+    """Writes uint8 frames (T, H, W, 3) to the video ``path`` (MP4, WebM, GIF, ... by its
+    extension, see `VIDEO_CODECS`) with imageio-ffmpeg's ffmpeg."""
+    path = video_path(path)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
         raise ValueError(
             f"frames must be uint8 of shape (T, H, W, 3), got {frames.dtype} {frames.shape}."
         )
-    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    mediapy.write_video(path, frames, fps=fps)
+    mediapy.write_video(path, frames, fps=fps, codec=VIDEO_CODECS[path.suffix.lower()])
     return path
 
 
@@ -141,12 +159,14 @@ def record_video(
     height: int = 240,
     progress: bool = False,
 ) -> Path:
-    """Renders an episode of ``env`` under ``policy`` to the MP4 ``path``; returns the path.
+    """Renders an episode of ``env`` under ``policy`` to the video ``path`` (its extension
+    one of `VIDEO_CODECS`); returns the path.
 
     The video plays in real time, at most `MAX_FPS` frames per second. ``path`` is checked
-    before the episode is rendered, so an unwritable path costs no rendering.
+    before the episode is rendered, so an unwritable path or an unknown format costs no
+    rendering.
     """
-    path = validate_output_file(path, "video file")
+    path = validate_output_file(video_path(path), "video file")
     control_fps = 1.0 / env.control_timestep()
     every = max(1, int(np.ceil(control_fps / MAX_FPS - 1e-9)))
     frames = render_episode(

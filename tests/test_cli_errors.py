@@ -4,6 +4,9 @@ import contextlib
 import io
 import json
 import math
+import signal
+import subprocess
+import sys
 from pathlib import Path
 from unittest import mock
 
@@ -68,12 +71,12 @@ def test_video_seconds_must_be_positive(tmp_path, seconds):
 
 
 def test_evaluate_max_steps_must_be_positive():
-    with mock.patch.object(cli, "run_trials", _fail):
+    with mock.patch.object(cli, "iter_trials", _fail):
         _refused(["evaluate", "mountain_car", "--runs", "1", "--max-steps", "0"], "--max-steps")
 
 
 def test_unwritable_json_is_refused_before_the_runs():
-    with mock.patch.object(cli, "run_trials", _fail):
+    with mock.patch.object(cli, "iter_trials", _fail):
         _refused(["evaluate", "mountain_car", "--runs", "1", "--json", "/proc/x.json"],
                  "/proc/x.json")
 
@@ -176,13 +179,13 @@ _NUMERIC = [
     (["train", "mountain_car", "--out", "{tmp}/a.npz"], "--seed", "seed",
      "aipol_mj.aipol.AIPoL.fit", lambda a, k: k["seed"]),
     (["evaluate", "mountain_car"], "--runs", "positive",
-     "aipol_mj.cli.run_trials", lambda a, k: a[3]),
+     "aipol_mj.cli.iter_trials", lambda a, k: a[3]),
     (["evaluate", "mountain_car", "--runs", "1"], "--max-steps", "positive",
-     "aipol_mj.cli.run_trials", lambda a, k: k["max_steps"]),
+     "aipol_mj.cli.iter_trials", lambda a, k: k["max_steps"]),
     (["evaluate", "mountain_car", "--runs", "1"], "--jobs", "positive",
-     "aipol_mj.cli.run_trials", lambda a, k: k["n_jobs"]),
+     "aipol_mj.cli.iter_trials", lambda a, k: k["n_jobs"]),
     (["evaluate", "mountain_car", "--runs", "1"], "--seed", "seed",
-     "aipol_mj.cli.run_trials", lambda a, k: k["seed"]),
+     "aipol_mj.cli.iter_trials", lambda a, k: k["seed"]),
 ]
 
 _VALUES = st.one_of(
@@ -247,3 +250,96 @@ def test_a_task_kwarg_beyond_float_range_is_a_message():
     with mock.patch.object(AIPoL, "fit", _fail):
         _refused(["evaluate", "mountain_car", "--runs", "1", "--task-kwarg",
                   f"friction={10**400}"], "friction must lie in [0.0, 0.05]")
+
+
+# Lost work and resources: refused before the work, finished work kept ---------------------
+
+
+def _fake_trial(domain, task, config, seed, task_kwargs, max_steps):
+    """A run's record in no time (the runs' own tests train for real)."""
+    return {"seed": seed, "success": True, "steps": 100 + seed}
+
+
+def test_a_seed_overflow_of_the_last_run_is_refused_before_the_first(tmp_path):
+    with mock.patch("aipol_mj.experiments.evaluation._trial", _fail):
+        _refused(["evaluate", "mountain_car", "--runs", "2", "--seed", "4294967295"],
+                 "4294967296", "at most 4294967294")
+    with mock.patch("aipol_mj.experiments.evaluation._trial", _fake_trial):
+        assert _run(["evaluate", "mountain_car", "--runs", "2", "--seed", "4294967294"])[0] == 0
+
+
+def test_a_full_json_device_is_refused_before_the_runs():
+    with mock.patch("aipol_mj.experiments.evaluation._trial", _fail):
+        _refused(["evaluate", "mountain_car", "--runs", "1", "--json", "/dev/full"],
+                 "/dev/full", "No space left")
+
+
+@pytest.mark.parametrize("name", ["myvideo", "myvideo.xyz", "clip.npz"])
+def test_a_video_name_without_a_known_format_is_refused_before_rendering(tmp_path, name):
+    with mock.patch("aipol_mj.render.render_episode", _fail):
+        _refused(["video", "pendulum", "swingup", "--out", str(tmp_path / name)],
+                 ".mp4", ".webm", ".gif")
+
+
+def test_a_billion_runs_stream_and_an_interrupt_keeps_the_finished(tmp_path):
+    calls = []
+
+    def trial(*args):
+        calls.append(args[3])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return _fake_trial(*args)
+
+    out = tmp_path / "runs.json"
+    with mock.patch("aipol_mj.experiments.evaluation._trial", trial):
+        code, err = _run(["evaluate", "mountain_car", "--runs", str(10**9), "--json", str(out)])
+    assert code == 130 and "wrote the 2 finished runs" in err
+    written = json.loads(out.read_text())
+    assert [r["seed"] for r in written["runs"]] == [0, 1] and written["interrupted"]
+    assert written["summary"]["runs"] == 2
+
+
+def test_jobs_are_bounded_by_the_runs_and_the_cpus():
+    import concurrent.futures
+
+    pools = []
+
+    def pool(workers):
+        pools.append(workers)
+        return concurrent.futures.ThreadPoolExecutor(workers)
+
+    with mock.patch("aipol_mj.experiments.evaluation._trial", _fake_trial), \
+            mock.patch("aipol_mj.experiments.evaluation.local_pool", pool), \
+            mock.patch("aipol_mj.experiments.evaluation.available_cpus", lambda: 4):
+        assert _run(["evaluate", "mountain_car", "--runs", "1", "--jobs", "16"])[0] == 0
+        assert pools == []  # one run: no process started
+        assert _run(["evaluate", "mountain_car", "--runs", "3", "--jobs", "16"])[0] == 0
+        assert _run(["evaluate", "mountain_car", "--runs", "30", "--jobs", "16"])[0] == 0
+    assert pools == [3, 4]
+
+
+_TERMINATED = """
+import sys, time
+from aipol_mj import cli
+from aipol_mj.experiments import evaluation
+def trial(domain, task, config, seed, task_kwargs, max_steps):
+    if seed == 2:
+        print("two finished", flush=True)
+        time.sleep(60)
+    return {"seed": seed, "success": True, "steps": 100 + seed}
+evaluation._trial = trial
+sys.exit(cli.main(["evaluate", "mountain_car", "--runs", "5", "--json", sys.argv[1]]))
+"""
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)],
+                         ids=["TERM", "INT"])
+def test_a_signal_during_evaluate_writes_the_finished_runs(tmp_path, signum, code):
+    out = tmp_path / "runs.json"
+    process = subprocess.Popen([sys.executable, "-c", _TERMINATED, str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "two finished"
+    process.send_signal(signum)
+    assert process.wait(timeout=60) == code
+    written = json.loads(out.read_text())
+    assert [r["seed"] for r in written["runs"]] == [0, 1] and written["interrupted"]

@@ -210,3 +210,15 @@ def test_a_runs_table_of_another_schema_is_refused(tmp_path):
         connection.execute("CREATE TABLE runs (experiment TEXT, seed INTEGER)")
     with pytest.raises(ValueError, match=f"{db}: its runs table has the columns"):
         ResultStore(db)
+
+
+def test_workers_are_bounded_by_the_runs_and_the_cpus(tmp_path, monkeypatch):
+    from aipol_mj.experiments import sweep
+
+    experiment = Experiment("quick", quick_run, [{"x": 3}], seeds=[0])
+    report = run_sweep(experiment, tmp_path / "a.sqlite", workers=16, progress=False)
+    assert report.executed == 1 and report.workers == 1  # one run: one process
+    monkeypatch.setattr(sweep, "available_cpus", lambda: 1)
+    experiment = Experiment("quick", quick_run, [{"x": 3}], seeds=[0, 1, 2])
+    report = run_sweep(experiment, tmp_path / "b.sqlite", workers=16, progress=False)
+    assert report.executed == 3 and report.workers == 1

@@ -25,8 +25,10 @@ such a run as failed; ``summarize`` counts them in ``diverged``. `run_episode` a
 
 from __future__ import annotations
 
+import collections
+import itertools
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -36,7 +38,7 @@ from tqdm import tqdm
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
-from aipol_mj.experiments.sweep import local_pool
+from aipol_mj.experiments.sweep import available_cpus, local_pool
 from aipol_mj.suite.common import DiscreteActionTask
 from aipol_mj.suite.environment import flat_observation, seed_task
 from aipol_mj.validation import validate_choice
@@ -174,23 +176,56 @@ def evaluate(
 
     Returns ``{"episodes": [metrics, ...], "summary": summarize(...)}``.
     """
+    records: Iterable[dict[str, Any]] = iter_episodes(
+        agent, env, episodes, seed, criterion, max_steps
+    )
+    if progress:
+        records = tqdm(records, total=episodes, desc="episodes", unit="episode")
+    records = list(records)
+    return {"episodes": records, "summary": summarize(records)}
+
+
+def iter_episodes(
+    agent,
+    env: control.Environment,
+    episodes: int = 1,
+    seed: int = 0,
+    criterion: str | None = None,
+    max_steps: int | None = None,
+) -> Iterator[dict[str, Any]]:
+    """The episode records of `evaluate`, one at a time as each ends (arguments checked at
+    the call): a caller keeps the finished ones if it is interrupted."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}.")
+    _check_seeds(seed, episodes, "episodes")
     if criterion is not None:
         validate_choice("criterion", criterion, CRITERIA)
     _check_max_steps(max_steps)
-    records = []
-    indices: Iterable[int] = range(episodes)
-    if progress:
-        indices = tqdm(indices, desc="episodes", unit="episode")
-    for k in indices:
-        try:
-            record = run_episode(agent, env, seed + k, criterion, max_steps)
-        except control.PhysicsError as error:
-            record = _diverged(seed + k, error)
-        record["seed"] = seed + k
-        records.append(record)
-    return {"episodes": records, "summary": summarize(records)}
+
+    def records() -> Iterator[dict[str, Any]]:
+        for k in range(episodes):
+            try:
+                record = run_episode(agent, env, seed + k, criterion, max_steps)
+            except control.PhysicsError as error:
+                record = _diverged(seed + k, error)
+            record["seed"] = seed + k
+            yield record
+
+    return records()
+
+
+_MAX_SEED = 2**32 - 1  # dm_control's RandomState seeds
+
+
+def _check_seeds(seed: Any, count: int, what: str) -> None:
+    """Refuses, before any work, a first seed whose last run's seed would not be valid."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= _MAX_SEED:
+        raise ValueError(f"seed must be an integer in [0, 2**32 - 1], got {seed!r}.")
+    if seed + count - 1 > _MAX_SEED:
+        raise ValueError(
+            f"seed {seed} and {count} {what} would reach seed {seed + count - 1}; seeds must lie "
+            f"in [0, 2**32 - 1], so the first seed must be at most {_MAX_SEED - count + 1}."
+        )
 
 
 def train_and_evaluate(
@@ -259,20 +294,66 @@ def run_trials(
     ``n_jobs`` > 1 spreads the runs over processes (joblib); the records do not depend on it.
     Returns ``{"runs": [record, ...], "summary": summarize(...)}``.
     """
+    records: Iterable[dict[str, Any]] = iter_trials(
+        domain, task, config, runs, seed, task_kwargs, max_steps, n_jobs
+    )
+    if progress:
+        records = tqdm(records, total=runs, desc=f"{domain} runs", unit="run")
+    records = list(records)
+    return {"runs": records, "summary": summarize(records)}
+
+
+def iter_trials(
+    domain: str,
+    task: str,
+    config: AIPoLConfig,
+    runs: int,
+    seed: int = 0,
+    task_kwargs: dict | None = None,
+    max_steps: int | None = None,
+    n_jobs: int = 1,
+) -> Iterator[dict[str, Any]]:
+    """The records of `run_trials`, in seed order, one at a time as the runs end.
+
+    Arguments are checked at the call, before any run. Runs are started as they are needed
+    (at most two per process in flight), so that any number of runs costs memory only for the
+    records kept; ``n_jobs`` is bounded by the runs and by the CPUs (`available_cpus`).
+    Closing the iterator early (an interrupted caller) stops the processes' runs.
+    """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"runs must be an integer >= 1, got {runs!r}.")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}.")
+    _check_seeds(seed, runs, "runs")
     _check_max_steps(max_steps)
     # The env's arguments are checked once here, not in every worker after its training.
     suite.load(domain, task, task_kwargs={**(task_kwargs or {}), "random": seed})
-    seeds = range(seed, seed + runs)
-    arguments = [(domain, task, config, s, task_kwargs, max_steps) for s in seeds]
-    if n_jobs == 1:
-        results: Iterable = (_trial(*a) for a in arguments)
-    else:
-        results = local_pool(n_jobs).map(_trial, *zip(*arguments, strict=True))
-    if progress:
-        results = tqdm(results, total=runs, desc=f"{domain} runs", unit="run")
-    records = list(results)
-    return {"runs": records, "summary": summarize(records)}
+    n_jobs = min(n_jobs, runs, available_cpus())
+    seeds = iter(range(seed, seed + runs))
+
+    def serial() -> Iterator[dict[str, Any]]:
+        for s in seeds:
+            yield _trial(domain, task, config, s, task_kwargs, max_steps)
+
+    def parallel() -> Iterator[dict[str, Any]]:
+        pool = local_pool(n_jobs)
+
+        def submit(count: int) -> None:
+            for s in itertools.islice(seeds, count):
+                in_flight.append(pool.submit(_trial, domain, task, config, s, task_kwargs,
+                                             max_steps))
+
+        in_flight: collections.deque = collections.deque()
+        submit(2 * n_jobs)
+        finished = False
+        try:
+            while in_flight:
+                record = in_flight.popleft().result()
+                submit(1)
+                yield record
+            finished = True
+        finally:
+            if not finished:  # interrupted: stop the runs in flight too
+                pool.shutdown(wait=False, kill_workers=True)
+
+    return serial() if n_jobs == 1 else parallel()

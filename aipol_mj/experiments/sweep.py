@@ -49,6 +49,7 @@ from aipol_mj.validation import validate_choice
 __all__ = [
     "BACKENDS",
     "DatabaseBusyError",
+    "available_cpus",
     "Experiment",
     "ResultStore",
     "RunRecord",
@@ -232,7 +233,7 @@ def local_pool(workers: int | None = None) -> concurrent.futures.Executor:
     A worker ends within a second of its parent's death (`_exit_with_parent`).
     """
     return get_reusable_executor(
-        max_workers=workers or _cpu_count(),
+        max_workers=workers or available_cpus(),
         initializer=_exit_with_parent,
         initargs=(os.getpid(),),
     )
@@ -242,7 +243,7 @@ class _LocalExecutor:
     """Runs on the `local_pool`."""
 
     def __init__(self, workers: int | None) -> None:
-        self.workers = workers or _cpu_count()
+        self.workers = workers or available_cpus()
         self._pool = local_pool(self.workers)
 
     def submit(self, run: RunFunction, config: dict, seed: int) -> concurrent.futures.Future:
@@ -284,7 +285,8 @@ class _RayExecutor:
             self._ray.shutdown()
 
 
-def _cpu_count() -> int:
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask, e.g. under taskset or a cgroup)."""
     if hasattr(os, "sched_getaffinity"):
         return len(os.sched_getaffinity(0))
     return os.cpu_count() or 1
@@ -323,7 +325,8 @@ def run_sweep(
       backend: ``'local'`` (processes on this machine) or ``'ray'``.
       address: Ray cluster address (``'auto'``, ``'ray://head:10001'``); None starts a local
         Ray, or uses the one this process already initialised.
-      workers: Local processes (default: one per core); Ray uses every CPU of the cluster.
+      workers: Local processes (default: one per core), at most one per run to make and per
+        CPU of this machine (`available_cpus`); Ray uses every CPU of the cluster.
       retry_failed: Run again the runs stored as failed (their rows are replaced).
       progress: Show a progress bar with the ETA.
 
@@ -365,6 +368,8 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
     if not pending:
         report.seconds = time.perf_counter() - begin
         return report
+    # No more processes than runs to make, nor than CPUs to run them on.
+    workers = min(workers or available_cpus(), len(pending), available_cpus())
     executor = _make_executor(backend, address, workers)
     report.workers = executor.workers
     futures: dict[concurrent.futures.Future, tuple] = {}
