@@ -173,7 +173,7 @@ def test_the_random_state_is_the_inner_tasks():
 
 @pytest.mark.parametrize("name, task", suite.DM_CONTROL_TASKS)
 def test_shimmy_seeds_the_start_and_passes_check_env(name, task):
-    shimmy = pytest.importorskip("shimmy")
+    import shimmy  # in the test extra
     from gymnasium.utils.env_checker import check_env
 
     env = shimmy.DmControlCompatibilityV0(suite.load(name, task))
