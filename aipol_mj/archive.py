@@ -161,7 +161,8 @@ def _signals_raise() -> Iterator[None]:
 
     previous = {}
     for signum in _SIGNALS:
-        if signal.getsignal(signum) is not signal.SIG_IGN:
+        # Ignored stays ignored; None: a handler set outside Python, which it cannot restore.
+        if signal.getsignal(signum) not in (signal.SIG_IGN, None):
             previous[signum] = signal.signal(signum, interrupt)
     try:
         yield

@@ -20,6 +20,7 @@ import os
 import socket
 import sqlite3
 import stat
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -151,6 +152,10 @@ class SweepLock:
         self.release()
 
 
+def _is_locked(error: sqlite3.OperationalError) -> bool:
+    return "locked" in str(error) or "busy" in str(error)
+
+
 def canonical_json(value: Any) -> str:
     """JSON with sorted keys and no spaces; NaN and infinities are refused (not JSON)."""
     return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -214,10 +219,22 @@ class ResultStore:
         except sqlite3.Error as error:
             raise ValueError(f"Cannot open {self.path} as an SQLite database: {error}") from None
         try:
-            self._check_or_create()
+            self._check_or_create_when_free()
         except BaseException:
             self._db.close()
             raise
+
+    def _check_or_create_when_free(self, patience_s: float = 30.0) -> None:
+        """`_check_or_create`, tried again while other first openers hold the file: switching
+        to WAL mode needs the file alone, and SQLite answers 'locked' without waiting."""
+        deadline = time.monotonic() + patience_s
+        while True:
+            try:
+                return self._check_or_create()
+            except sqlite3.OperationalError as error:
+                if not _is_locked(error) or time.monotonic() > deadline:
+                    raise ValueError(f"Cannot open {self.path}: {error}") from None
+            time.sleep(0.01)
 
     def _check_or_create(self) -> None:
         try:
@@ -239,6 +256,8 @@ class ResultStore:
                 self._db.rollback()
                 raise
         except sqlite3.DatabaseError as error:
+            if isinstance(error, sqlite3.OperationalError) and _is_locked(error):
+                raise  # another opener holds it: tried again
             raise ValueError(
                 f"{self.path} is not a readable SQLite database ({error}); it may be corrupted or "
                 "another kind of file. Move it away or choose another database file."
