@@ -332,14 +332,13 @@ sys.exit(cli.main(["evaluate", "mountain_car", "--runs", "5", "--json", sys.argv
 """
 
 
-@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)],
-                         ids=["TERM", "INT"])
-def test_a_signal_during_evaluate_writes_the_finished_runs(tmp_path, signum, code):
+def test_sigterm_during_evaluate_writes_the_finished_runs(tmp_path):
+    # (Ctrl-C: test_a_billion_runs_stream_and_an_interrupt_keeps_the_finished.)
     out = tmp_path / "runs.json"
     process = subprocess.Popen([sys.executable, "-c", _TERMINATED, str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert process.stdout.readline().strip() == "two finished"
-    process.send_signal(signum)
-    assert process.wait(timeout=60) == code
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=60) == 143
     written = json.loads(out.read_text())
     assert [r["seed"] for r in written["runs"]] == [0, 1] and written["interrupted"]

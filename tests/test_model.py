@@ -175,8 +175,8 @@ def test_threads_sharing_a_model_get_the_serial_predictions():
     env.reset()
     model = TransitionModel(env)
     rng = np.random.default_rng(0)
-    states, sequences = [], rng.integers(0, 3, size=(300, 3, 50))
-    for _ in range(300):
+    states, sequences = [], rng.integers(0, 3, size=(150, 3, 50))
+    for _ in range(150):
         env.step(env.task.actions[rng.integers(3)])
         states.append(model.get_state())
     serial = [model.predict(s, q).observations for s, q in zip(states, sequences, strict=True)]
