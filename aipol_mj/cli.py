@@ -26,9 +26,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from aipol_mj import experiments, render, suite
+import numpy as np
+
+from aipol_mj import __version__, experiments, reference, render, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.experiments.evaluation import evaluate, run_trials
+from aipol_mj.experiments.evaluation import CRITERION_MEASURES, evaluate, run_trials
 from aipol_mj.experiments.sweep import BACKENDS
 from aipol_mj.render import NAMED_POLICIES
 from aipol_mj.reproduce import check_experiments, reproduce
@@ -66,14 +68,24 @@ _POSITIVE = _integer(1)
 _SEED = _integer(0, 2**32 - 1)
 
 
-# aipol-mj video and tour -----------------------------------------------------------------
+# aipol-mj video, tour and tasks -----------------------------------------------------------
 
 
 def _add_video_parser(subparsers) -> None:
-    parser = subparsers.add_parser("video", help="render an episode of a suite task to MP4")
+    parser = subparsers.add_parser(
+        "video",
+        help="render an episode of a task to MP4: a named policy, or a trained agent (--agent)",
+        description="Renders one episode off-screen; each frame is labelled with the task, the "
+        "simulated time, the return so far and the task's own measure (up, goal reached, "
+        "fallen). DOMAIN TASK as in `aipol-mj tasks` (dm_control/<domain> TASK included).",
+    )
     parser.add_argument("domain")
     parser.add_argument("task")
     parser.add_argument("--policy", default="random", choices=NAMED_POLICIES)
+    parser.add_argument(
+        "--agent", type=Path, default=None,
+        help="an agent file of `aipol-mj train` (.npz) to act instead of --policy",
+    )
     parser.add_argument("--out", required=True, type=Path, help="MP4 file to write")
     parser.add_argument(
         "--seconds", type=_positive_seconds, default=None,
@@ -83,30 +95,125 @@ def _add_video_parser(subparsers) -> None:
     parser.add_argument("--width", type=_POSITIVE, default=320, help="pixels, even")
     parser.add_argument("--height", type=_POSITIVE, default=240, help="pixels, even")
     parser.add_argument("--seed", type=_SEED, default=0)
+    parser.add_argument("--no-label", action="store_true", help="frames without the text label")
     parser.set_defaults(run=_run_video)
 
 
 def _run_video(args: argparse.Namespace) -> int:
     env = suite.load(args.domain, args.task, task_kwargs={"random": args.seed})
+    if args.agent is not None:
+        agent = AIPoL.load(args.agent, env=env)  # refuses an agent fitted for another task
+        policy, who = agent.policy, f"AIPoL ({args.agent.name})"
+    else:
+        policy, who = render.named_policy(env, args.policy, seed=args.seed), args.policy
+    label = None if args.no_label else render.episode_label(f"{args.domain}/{args.task}, {who}")
     path = render.record_video(
         env,
-        render.named_policy(env, args.policy, seed=args.seed),
+        policy,
         args.out,
         seconds=args.seconds,
         camera=args.camera if args.camera is not None else 0,
         width=args.width,
         height=args.height,
         progress=True,
+        label=label,
     )
     print(f"wrote {path}")
     return 0
 
 
+#: The paper's own bicycle (Randlov & Alstrom's equations), not an MJCF task.
+REFERENCE_TASK = ("reference/bicycle", "balance")
+
+
+def all_tasks() -> list[tuple[str, str, str]]:
+    """(domain, task, where it comes from) of every task: the suite's, the paper's reference
+    bicycle, and dm_control's made AIPoL-ready."""
+    return (
+        [(domain, task, "suite") for domain, task in suite.ALL_TASKS]
+        + [(*REFERENCE_TASK, "the paper's bicycle (equations; no rendering)")]
+        + [(domain, task, "dm_control") for domain, task in suite.DM_CONTROL_TASKS]
+    )
+
+
+def load_task(domain: str, task: str, seed: int = 0):
+    """The env of a task of `all_tasks` (the reference bicycle through aipol_mj.reference)."""
+    if (domain, task) == REFERENCE_TASK:
+        return reference.load(random=seed)
+    return suite.load(domain, task, task_kwargs={"random": seed})
+
+
+def _episode_steps(env) -> float:
+    # dm_control's Environment and the reference bicycle both keep their limit in steps.
+    return float(getattr(env, "_step_limit", math.inf))
+
+
+def task_facts(env) -> dict[str, Any]:
+    """What `aipol-mj tasks` prints of an env: its actions, control step, episode length."""
+    dt = float(env.control_timestep())
+    steps = _episode_steps(env)
+    actions = np.asarray(env.task.actions)
+    names = list(getattr(env.task, "ACTION_NAMES", ()) or [])
+    return {
+        "actions": actions.tolist(),
+        "action_names": names if len(names) == len(actions) else None,
+        "control_timestep": dt,
+        "episode_steps": int(steps) if math.isfinite(steps) else None,
+        "episode_seconds": steps * dt if math.isfinite(steps) else None,
+    }
+
+
+def _add_tasks_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "tasks",
+        help="list every task: the suite's, the paper's bicycle, dm_control's",
+        description="Each task with its discrete actions, its control step and its episode "
+        "length; --json writes the same as data.",
+    )
+    parser.add_argument("--json", type=Path, default=None, help="write the list here as JSON")
+    parser.set_defaults(run=_run_tasks)
+
+
+def _actions_text(facts: dict[str, Any]) -> str:
+    actions = facts["actions"]
+    if facts["action_names"]:
+        return f"{len(actions)}: " + ", ".join(facts["action_names"])
+    rows = ["(" + ", ".join(f"{v:g}" for v in row) + ")" for row in actions]
+    text = ", ".join(rows) if len(rows) <= 3 else ", ".join(rows[:2]) + ", ..."
+    return f"{len(actions)}: {text}"
+
+
+def _run_tasks(args: argparse.Namespace) -> int:
+    if args.json is not None:
+        validate_output_file(args.json, "--json file")
+    listing = {}
+    print(f"{'task':<28} {'from':<12} {'control step':>12} {'episode':>22}  actions")
+    for domain, task, source in all_tasks():
+        facts = task_facts(load_task(domain, task))
+        listing[f"{domain}/{task}"] = {"source": source, **facts}
+        steps = facts["episode_steps"]
+        episode = (
+            f"{steps:,} steps ({facts['episode_seconds']:g} s)" if steps is not None else "no limit"
+        )
+        where = "reference" if domain == REFERENCE_TASK[0] else source
+        print(
+            f"{domain + '/' + task:<28} {where:<12} {facts['control_timestep']:>10g} s "
+            f"{episode:>22}  {_actions_text(facts)}"
+        )
+    print("reference: the paper's bicycle, Randlov & Alstrom's equations (aipol_mj.reference); "
+          "no rendering")
+    if args.json is not None:
+        args.json.write_text(json.dumps(listing, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def _add_tour_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "tour", help="run a random policy on every suite task; videos and a summary"
+        "tour",
+        help="run a random policy on every task (as `aipol-mj tasks` lists); videos and a summary",
     )
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="output folder")
+    parser.add_argument("--out", type=Path, default=Path("runs/tour"), help="output folder")
     parser.add_argument(
         "--seconds", type=_positive_seconds, default=10.0, help="simulated seconds per task"
     )
@@ -114,22 +221,40 @@ def _add_tour_parser(subparsers) -> None:
     parser.set_defaults(run=_run_tour)
 
 
+def _random_episode(env, seconds: float, seed: int) -> float:
+    """The return of a random-policy episode of ``seconds`` (for a task with no rendering)."""
+    policy = render.named_policy(env, "random", seed)
+    time_step, total = env.reset(), 0.0
+    for _ in range(max(1, int(round(seconds / env.control_timestep())))):
+        if time_step.last():
+            break
+        time_step = env.step(policy(time_step))
+        total += float(time_step.reward or 0.0)
+    return total
+
+
 def _run_tour(args: argparse.Namespace) -> int:
     validate_output_folder(args.out)
     summary = {}
-    for domain, task in suite.ALL_TASKS:
-        env = suite.load(domain, task, task_kwargs={"random": args.seed})
-        path = args.out / f"{domain}-{task}-random.mp4"
-        render.record_video(
-            env, render.named_policy(env, "random", args.seed), path, seconds=args.seconds
-        )
-        summary[f"{domain}/{task}"] = {
-            "video": str(path),
-            "actions": env.task.actions.tolist(),
-            "control_timestep": env.control_timestep(),
-        }
-        print(f"{domain}/{task}: wrote {path}")
+    for domain, task, source in all_tasks():
+        env = load_task(domain, task, args.seed)
+        name = f"{domain}/{task}"
+        entry: dict[str, Any] = {"source": source, **task_facts(env)}
+        if (domain, task) == REFERENCE_TASK:
+            entry["video"] = None
+            entry["return"] = _random_episode(env, args.seconds, args.seed)
+            print(f"{name}: no rendering (equations); random return {entry['return']:.1f}")
+        else:
+            path = args.out / f"{domain.replace('/', '-')}-{task}-random.mp4"
+            render.record_video(
+                env, render.named_policy(env, "random", args.seed), path, seconds=args.seconds,
+                label=render.episode_label(f"{name}, random"),
+            )
+            entry["video"] = str(path)
+            print(f"{name}: wrote {path}")
+        summary[name] = entry
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {args.out / 'summary.json'}")
     return 0
 
 
@@ -281,14 +406,15 @@ def run_experiment(
 # aipol-mj train and evaluate --------------------------------------------------------------------
 
 
-_SUMMARY_ROWS = (
-    ("steps", "steps per episode"),
-    ("steps_to_goal", "steps to the goal"),
-    ("steps_balanced", "steps balanced"),
-    ("time_to_up", "time to the up-state (s)"),
-    ("train_seconds", "training time (s)"),
-    ("decision_us", "decision time (us)"),
-)
+_SUMMARY_LABELS = {
+    "return": "return (sum of rewards)",
+    "steps": "steps per episode",
+    "steps_to_goal": "steps to the goal",
+    "steps_balanced": "steps balanced",
+    "time_to_up": "time to the up-state (s)",
+    "train_seconds": "training time (s)",
+    "decision_us": "decision time (us)",
+}
 
 
 def _key_value(text: str) -> tuple[str, Any]:
@@ -302,7 +428,7 @@ def _key_value(text: str) -> tuple[str, Any]:
         return key, value
 
 
-def _add_common(parser: argparse.ArgumentParser) -> None:
+def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
     parser.add_argument(
         "domain", help="mountain_car, bicycle or pendulum, or dm_control/<domain> with --task"
     )
@@ -328,16 +454,18 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="argument of the suite task, e.g. --task-kwarg friction=0.015 (repeatable)",
     )
-    parser.add_argument("--seed", type=_SEED, default=0, help="seed (of the first run)")
+    parser.add_argument("--seed", type=_SEED, default=0, help=seed_help)
 
 
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    _add_common(parser)
+    _add_common(parser, "seed of the training (its CDs, RankSVM draws) and of the env")
     parser.add_argument("--out", required=True, type=Path, help="agent file to write (.npz)")
 
 
 def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
-    _add_common(parser)
+    _add_common(
+        parser, "seed of the first run (or episode); the others take the next seeds"
+    )
     parser.add_argument(
         "--agent", type=Path, default=None, help="evaluate this agent file instead of training"
     )
@@ -409,7 +537,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             args.domain, task, _config(args), args.runs, seed=args.seed,
             task_kwargs=task_kwargs, max_steps=args.max_steps, n_jobs=args.jobs, progress=True,
         )
-        what = f"{args.runs} runs (one training and one episode each)"
+        what = f"{_plural(args.runs, 'run')} (one training and one episode each)"
     else:
         env = suite.load(args.domain, task, task_kwargs={**task_kwargs, "random": args.seed})
         agent = AIPoL.load(args.agent, env=env)
@@ -422,7 +550,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             agent, env, args.runs, seed=args.seed, max_steps=args.max_steps, progress=True
         )
         result = {"runs": result["episodes"], "summary": result["summary"]}
-        what = f"{args.runs} episodes of {args.agent}"
+        what = f"{_plural(args.runs, 'episode')} of {args.agent}"
     print(f"AIPoL on {args.domain}/{task}: {what}, {time.perf_counter() - started:.1f} s")
     print(format_summary(result["summary"]))
     if args.json is not None:
@@ -432,16 +560,27 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 
 
 def format_summary(summary: dict[str, Any]) -> str:
-    """The summary of `aipol_mj.experiments.evaluation.summarize` as a text table."""
-    lines = [f"{'successes':<28} {summary['successes']} / {summary['runs']}"]
+    """The summary of `aipol_mj.experiments.evaluation.summarize` as a text table.
+
+    Its rows are the measures that mean something for the task's success criterion
+    (`CRITERION_MEASURES`), the episode return (first, the headline of dm_control's tasks,
+    which have no success criterion) and the timings.
+    """
+    runs = summary["runs"]
+    lines = []
+    if summary.get("successes") is not None:
+        lines.append(f"{'successes':<28} {summary['successes']} / {runs}")
     if summary.get("diverged"):
-        lines.append(f"{'diverged (failed runs)':<28} {summary['diverged']} / {summary['runs']}")
+        lines.append(f"{'diverged (failed runs)':<28} {summary['diverged']} / {runs}")
     lines.append(f"{'':<28} {'mean':>10} {'median':>10} {'min':>10} {'max':>10}")
-    for key, label in _SUMMARY_ROWS:
+    criterion = summary.get("criterion")
+    measures = CRITERION_MEASURES.get(criterion, tuple(_SUMMARY_LABELS))
+    keys = dict.fromkeys(("return", *measures, "train_seconds", "decision_us"))
+    for key in keys:
         stats = summary.get(key)
         if stats:
             values = " ".join(f"{stats[s]:10.4g}" for s in ("mean", "median", "min", "max"))
-            lines.append(f"{label:<28} {values}")
+            lines.append(f"{_SUMMARY_LABELS[key]:<28} {values}")
     return "\n".join(lines)
 
 
@@ -473,8 +612,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="aipol-mj", description="Anti Imitation-based Policy Learning on a MuJoCo suite."
     )
+    parser.add_argument("--version", action="version", version=f"aipol-mj {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True)
     for add in (
+        _add_tasks_parser,
         _add_video_parser,
         _add_tour_parser,
         _add_reproduce_parser,
@@ -497,6 +638,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"aipol-mj {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _plural(count: int, noun: str) -> str:
+    """'1 run', '2 runs'."""
+    return f"{count} {noun}" + ("" if count == 1 else "s")
 
 
 def _one_line(error: BaseException) -> str:

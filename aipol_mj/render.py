@@ -15,12 +15,20 @@ import imageio_ffmpeg
 import mediapy
 import numpy as np
 from dm_control.rl import control
+from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
-from aipol_mj.suite.environment import camera_names, neutral_action, task_actions
+from aipol_mj.suite.environment import (
+    camera_names,
+    flat_observation,
+    neutral_action,
+    task_actions,
+)
 from aipol_mj.validation import validate_choice, validate_number, validate_output_file
 
 Policy = Callable[..., np.ndarray]
+#: ``label(env, episode_return) -> lines`` of text drawn on each frame (see `episode_label`).
+Label = Callable[[control.Environment, float], list[str]]
 NAMED_POLICIES = ("random", "neutral")
 MAX_FPS = 50  # videos of faster-stepping tasks keep every k-th frame
 
@@ -79,6 +87,46 @@ def _is_gl_error(error: Exception) -> bool:
     return any(word in text for word in ("opengl", "egl", "glfw", "osmesa"))
 
 
+def task_status(env: control.Environment) -> str | None:
+    """The task's own measure now, in words: 'up' or 'down' (a task with an up-state), 'goal
+    reached', 'fallen'; None for a task that declares none (dm_control's)."""
+    task = env.task
+    if hasattr(task, "up") and hasattr(task, "steps_up"):
+        return "up" if task.steps_up else "down"
+    observation = flat_observation(env)[None]
+    if hasattr(task, "goal_reached") and task.goal_reached(observation)[0]:
+        return "goal reached"
+    if hasattr(task, "failed") and task.failed(observation)[0]:
+        return "fallen"
+    return None
+
+
+def episode_label(title: str) -> Label:
+    """A `Label` of three lines: ``title``, the simulated time, the return so far and the
+    task's own measure (`task_status`)."""
+
+    def label(env: control.Environment, episode_return: float) -> list[str]:
+        status = task_status(env)
+        measure = f"return {episode_return:.1f}" + (f"  |  {status}" if status else "")
+        return [title, f"t = {env.physics.data.time:.2f} s", measure]
+
+    return label
+
+
+def draw_label(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    """``frame`` with ``lines`` of white text on a translucent dark box, top left."""
+    image = Image.fromarray(frame).convert("RGBA")
+    layer = Image.new("RGBA", image.size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(layer)
+    font = ImageFont.load_default()
+    line_height = max(draw.textbbox((0, 0), "Ag", font=font)[3], 10) + 2
+    width = max(draw.textlength(line, font=font) for line in lines) if lines else 0
+    draw.rectangle((2, 2, 8 + width, 6 + line_height * len(lines)), fill=(0, 0, 0, 140))
+    for k, line in enumerate(lines):
+        draw.text((5, 4 + k * line_height), line, font=font, fill=(255, 255, 255, 255))
+    return np.asarray(Image.alpha_composite(image, layer).convert("RGB"))
+
+
 def render_episode(
     env: control.Environment,
     policy: Policy,
@@ -89,11 +137,13 @@ def render_episode(
     height: int = 240,
     every: int = 1,
     progress: bool = False,
+    label: Label | None = None,
 ) -> np.ndarray:
     """Runs one episode of ``env`` under ``policy`` and returns its frames (T, H, W, 3) uint8.
 
     The episode starts with ``env.reset()`` and runs until it ends or ``seconds`` of simulated
     time have passed; a frame every ``every`` control steps, the first of the reset state.
+    With ``label``, each frame carries its lines of text (`episode_label`).
     """
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ValueError(f"every must be a positive number of control steps, got {every!r}.")
@@ -103,15 +153,22 @@ def render_episode(
         dt = env.control_timestep()
         seconds = validate_number("seconds", seconds, dt, unit=f"s (one control step, {dt:g} s)")
         max_steps = int(round(seconds / dt))
+    episode_return = 0.0
+
+    def frame() -> np.ndarray:
+        image = render_frame(env, camera, width, height)
+        return image if label is None else draw_label(image, label(env, episode_return))
+
     time_step = env.reset()
-    frames = [render_frame(env, camera, width, height)]
+    frames = [frame()]
     steps = 0
     with tqdm(total=max_steps, desc="render", unit="step", disable=not progress) as bar:
         while not time_step.last() and (max_steps is None or steps < max_steps):
             time_step = env.step(policy(time_step))
+            episode_return += float(time_step.reward or 0.0)
             steps += 1
             if steps % every == 0 or time_step.last():
-                frames.append(render_frame(env, camera, width, height))
+                frames.append(frame())
             bar.update()
     return np.stack(frames)
 
@@ -140,11 +197,13 @@ def record_video(
     width: int = 320,
     height: int = 240,
     progress: bool = False,
+    label: Label | None = None,
 ) -> Path:
     """Renders an episode of ``env`` under ``policy`` to the MP4 ``path``; returns the path.
 
-    The video plays in real time, at most `MAX_FPS` frames per second. ``path`` is checked
-    before the episode is rendered, so an unwritable path costs no rendering.
+    The video plays in real time, at most `MAX_FPS` frames per second; ``label`` draws text on
+    its frames (`render_episode`). ``path`` is checked before the episode is rendered, so an
+    unwritable path costs no rendering.
     """
     path = validate_output_file(path, "video file")
     control_fps = 1.0 / env.control_timestep()
@@ -158,5 +217,6 @@ def record_video(
         height=height,
         every=every,
         progress=progress,
+        label=label,
     )
     return write_video(path, frames, fps=control_fps / every)

@@ -7,13 +7,17 @@ trainings (`run_trials`). `evaluate` plays episodes of one fitted agent.
 Metrics of an episode (a JSON-ready dict):
 
 - ``steps``: control steps played; ``seconds``: the simulated time they span.
+- ``return``: the sum of the task's rewards over the episode (dm_control's episode return; the
+  headline figure of dm_control's tasks, which have no success criterion).
 - ``goal_reached``, ``steps_to_goal`` (None unless reached): the task's goal (mountain car).
 - ``failed``, ``steps_balanced``: the task's failure (the bicycle falls) and the steps before it.
 - ``time_to_up`` (s, None if never), ``stayed_up``: tasks with an up-state (pendulum): the
   time of the first state of the first run of up steps that makes ``task.success``, and
   whether every later state is up too.
 - ``success``, by the task's criterion (``criterion``): ``'goal'`` the goal is reached;
-  ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up.
+  ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up;
+  ``'return'`` (dm_control's tasks and a user's `AIPoLTask`) none: ``success`` is None and the
+  return is the measure.
 - ``decision_us``: median wall time of one decision of the agent, in microseconds.
 
 A run or episode whose physics diverges (``dm_control``'s ``PhysicsError``, in training or in
@@ -38,14 +42,25 @@ from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.sweep import local_pool
 from aipol_mj.suite.common import DiscreteActionTask
+from aipol_mj.suite.dm_control_tasks import AIPoLTask
 from aipol_mj.suite.environment import flat_observation, seed_task
 from aipol_mj.validation import validate_choice
 
-CRITERIA = ("goal", "balance", "swing_up")
+CRITERIA = ("goal", "balance", "swing_up", "return")
+#: The summary rows that mean something under each criterion (besides the return and timings).
+CRITERION_MEASURES = {
+    "goal": ("steps_to_goal", "steps"),
+    "balance": ("steps_balanced",),
+    "swing_up": ("time_to_up",),
+    "return": ("steps",),
+}
 
 
 def success_criterion(task) -> str:
-    """The criterion of a task: 'swing_up' with an up-state, 'goal' with a goal, else 'balance'."""
+    """The criterion of a task: 'return' for an `AIPoLTask` (dm_control's tasks define no
+    success, only a reward), 'swing_up' with an up-state, 'goal' with a goal, else 'balance'."""
+    if isinstance(task, AIPoLTask):
+        return "return"
     if hasattr(task, "up") and hasattr(task, "success"):
         return "swing_up"
     goal = getattr(type(task), "goal_reached", None)
@@ -73,19 +88,24 @@ def run_episode(
     observations, decisions, successes, streaks = [flat_observation(env)], [], [], []
     limit = np.inf if max_steps is None else max_steps
     clock = time.perf_counter
+    episode_return = 0.0
     while not time_step.last() and len(decisions) < limit:
         started = clock()
         index = agent.act_now()
         decisions.append(clock() - started)
         time_step = env.step(actions[index])
+        episode_return += float(time_step.reward or 0.0)
         observations.append(flat_observation(env))
         if criterion == "swing_up":
             successes.append(bool(task.success))
             streaks.append(int(task.steps_up))
-    return _metrics(
+    record = _metrics(
         task, np.array(observations), decisions, successes, streaks, criterion,
         env.control_timestep(),
     )
+    record["return"] = episode_return
+    record["criterion"] = criterion
+    return record
 
 
 def _check_max_steps(max_steps: Any) -> None:
@@ -128,22 +148,31 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
         record["success"] = bool(record["stayed_up"])
     elif criterion == "goal":
         record["success"] = bool(goal_reached)
-    else:
+    elif criterion == "balance":
         record["success"] = not record["failed"]
+    else:
+        record["success"] = None
     return record
 
 
-_NOT_STATS = ("success", "seed", "diverged", "error")
+_NOT_STATS = ("success", "seed", "diverged", "error", "criterion")
 
 
 def summarize(records: Iterable[dict[str, Any]]) -> dict[str, Any]:
-    """Counts and statistics over episode records (means over those where a value exists)."""
+    """Counts and statistics over episode records (means over those where a value exists).
+
+    ``criterion`` is that of the episodes; ``successes`` and ``success_rate`` are None when it
+    defines no success (``'return'``), a diverged run counting as no success otherwise.
+    """
     records = list(records)
-    summary: dict[str, Any] = {
-        "runs": len(records),
-        "successes": int(sum(r["success"] for r in records)),
-    }
-    summary["success_rate"] = summary["successes"] / len(records) if records else None
+    criteria = [r["criterion"] for r in records if r.get("criterion")]
+    criterion = criteria[0] if criteria else None
+    summary: dict[str, Any] = {"runs": len(records), "criterion": criterion}
+    if criterion == "return":
+        summary["successes"] = summary["success_rate"] = None
+    else:
+        summary["successes"] = int(sum(bool(r["success"]) for r in records))
+        summary["success_rate"] = summary["successes"] / len(records) if records else None
     summary["diverged"] = int(sum(bool(r.get("diverged")) for r in records))
     # Keys of every record, in order of appearance: a diverged record has only a few.
     keys = [k for k in dict.fromkeys(k for r in records for k in r) if k not in _NOT_STATS]
