@@ -17,7 +17,10 @@ id                          suite task                episode end
 
 Observations are the suite's flat observation vectors (the dm_control OrderedDict concatenated
 in key order; ``env.unwrapped.observation_keys`` names the entries); actions index the rows of
-``env.unwrapped.task.actions``. ``terminated`` marks the task's own end (goal, fall or success
+``env.unwrapped.task.actions``. The observation space is bounded where the physics bounds an
+entry (`OBSERVATION_LIMITS`: the car's position and speed, the pendulum's cos and sin), and
+unbounded elsewhere. Each id registers its ``max_episode_steps`` (the task's default episode;
+give ``max_episode_steps=`` to ``make`` beside a longer ``time_limit``). ``terminated`` marks the task's own end (goal, fall or success
 with ``stop_on_success``), ``truncated`` its time limit. Extra keyword arguments of
 ``gymnasium.make`` go to the task factory (``friction``, ``start``, ``time_limit``...).
 
@@ -27,7 +30,8 @@ After ``terminated`` or ``truncated``, ``step`` raises gymnasium's ``ResetNeeded
 ``reset`` and ``render`` raise ``ClosedEnvironmentError``. Frame sizes beyond the model's
 off-screen buffer (``<visual><global offwidth offheight>``) are refused at ``make``.
 
-Version history: v0, the first release.
+Version history: v0, the first release; bounded observation spaces and registered
+``max_episode_steps`` added without a version change (the dynamics are unchanged).
 """
 
 from __future__ import annotations
@@ -47,6 +51,20 @@ ENV_IDS = {
     "aipol_mj/MountainCar-v0": ("mountain_car", "climb"),
     "aipol_mj/Pendulum-v0": ("pendulum", "swingup"),
     "aipol_mj/Bicycle-v0": ("bicycle", "balance"),
+}
+#: Episode lengths of the ids, in control steps (the tasks' default time limits).
+MAX_EPISODE_STEPS = {
+    "aipol_mj/MountainCar-v0": 1_000,
+    "aipol_mj/Pendulum-v0": 400,
+    "aipol_mj/Bicycle-v0": 30_000,
+}
+#: (low, high) of the observation entries the physics bounds, per task; others are unbounded.
+#: The car: its slide's limits [-1.2, 0.6] plus the soft wall's give (measured <= 0.02 m at
+#: full speed); speed: the fastest 'uniform' start's energy plus one pass of the engine's work
+#: (2.5 N over 1.8 m) reaches 6.1 m/s at the valley's bottom (measured at most 5.3).
+OBSERVATION_LIMITS: dict[tuple[str, str], dict[str, tuple[float, float]]] = {
+    ("mountain_car", "climb"): {"position": (-1.25, 0.65), "velocity": (-7.0, 7.0)},
+    ("pendulum", "swingup"): {"orientation": (-1.0, 1.0)},
 }
 
 
@@ -95,8 +113,11 @@ class SuiteEnv(gymnasium.Env):
 
         observation_map = self.task.sensor_observation(self.physics)
         self.observation_keys = list(observation_map.layout)
-        size = observation_map.size
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
+        low = np.full(observation_map.size, -np.inf)
+        high = np.full(observation_map.size, np.inf)
+        for key, (lower, upper) in OBSERVATION_LIMITS.get((domain, task), {}).items():
+            low[observation_map.layout[key]], high[observation_map.layout[key]] = lower, upper
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self.action_space = spaces.Discrete(len(self.task.actions))
         self._needs_reset = True
         self._closed = False
@@ -181,6 +202,7 @@ def register_all() -> None:
                 id=env_id,
                 entry_point="aipol_mj.gym:SuiteEnv",
                 kwargs={"domain": domain, "task": task},
+                max_episode_steps=MAX_EPISODE_STEPS[env_id],
             )
 
 

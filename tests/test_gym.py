@@ -14,9 +14,41 @@ _IDS = [i for i, task in aipol_gym.ENV_IDS.items() if task in suite.ALL_TASKS]
 @pytest.mark.parametrize("env_id", _IDS)
 def test_check_env_passes(env_id):
     env = gymnasium.make(env_id, render_mode="rgb_array")
-    with pytest.warns(UserWarning):  # gymnasium warns about the unbounded Box, as for MuJoCo
+    if np.all(np.isfinite(env.observation_space.low)):
         check_env(env.unwrapped)
+    else:
+        with pytest.warns(UserWarning):  # gymnasium warns about an unbounded Box, as for MuJoCo
+            check_env(env.unwrapped)
     env.close()
+
+
+@pytest.mark.parametrize("env_id", _IDS)
+def test_every_id_registers_its_episode_length(env_id):
+    env = gymnasium.make(env_id)
+    dm_env = env.unwrapped.dm_env
+    assert env.spec.max_episode_steps == round(dm_env._step_limit)
+    env.close()
+
+
+def test_the_cars_observation_space_is_bounded_and_holds_its_hardest_episodes():
+    env = gymnasium.make("aipol_mj/MountainCar-v0", friction=0.0, start="uniform")
+    space = env.observation_space
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    assert space.low[0] <= -1.2 and space.high[0] >= 0.6
+    # Uniform starts at full speed with no friction, pushed along their velocity (pumping
+    # energy in) or always backward (into the wall): every observation stays in the space.
+    for seed in range(12):
+        observation, _ = env.reset(seed=seed)
+        for _ in range(300):
+            assert space.contains(observation), observation
+            action = 2 * int(observation[1] > 0) if seed % 2 else 0
+            observation, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                break
+        assert space.contains(observation), observation
+    pendulum = gymnasium.make("aipol_mj/Pendulum-v0")
+    assert pendulum.observation_space.high[:2].tolist() == [1.0, 1.0]
+    assert np.isinf(pendulum.observation_space.high[2])  # its speed is not bounded
 
 
 @pytest.mark.parametrize("env_id", _IDS)
