@@ -247,7 +247,8 @@ def _run_tour(args: argparse.Namespace) -> int:
         else:
             path = args.out / f"{domain.replace('/', '-')}-{task}-random.mp4"
             render.record_video(
-                env, render.named_policy(env, "random", args.seed), path, seconds=args.seconds,
+                env, render.named_policy(env, "random", args.seed), path,
+                seconds=max(args.seconds, env.control_timestep()),  # one step at least
                 label=render.episode_label(f"{name}, random"),
             )
             entry["video"] = str(path)

@@ -77,3 +77,19 @@ def test_summary_means_skip_missing_values():
     summary = summarize(records)
     assert summary["successes"] == 1 and summary["success_rate"] == 0.5
     assert summary["steps"]["mean"] == 20 and summary["time_to_up"]["count"] == 1
+
+
+def test_the_return_sums_the_rewards_and_dm_control_tasks_have_no_success_criterion():
+    env = suite.load("dm_control/cartpole", "balance", task_kwargs={"random": 0})
+    assert success_criterion(env.task) == "return"
+    record = run_episode(FixedAgent(env, 1), env, seed=0, max_steps=30)
+    # Balance rewards the upright pole near 1 per step: a neutral cart keeps it up that long.
+    assert record["success"] is None and record["criterion"] == "return"
+    assert 25 < record["return"] <= 30
+    result = evaluate(FixedAgent(env, 1), env, episodes=2, max_steps=30)
+    summary = result["summary"]
+    assert summary["successes"] is None and summary["success_rate"] is None
+    assert summary["return"]["count"] == 2 and summary["criterion"] == "return"
+    car = suite.load("mountain_car", "climb", task_kwargs={"start": "target", "random": 0})
+    reached = run_episode(FixedAgent(car, 2), car, seed=0)
+    assert reached["success"] and reached["return"] == 1.0  # the goal's one reward
