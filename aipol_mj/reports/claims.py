@@ -1,4 +1,10 @@
-"""The paper's claims (Sec. 4) set beside what an experiment's table measured, for results.md."""
+"""The paper's claims (Sec. 4) set beside what an experiment's table measured, with a verdict.
+
+Verdicts (`VERDICTS`): ``reproduced`` (the measurement agrees with the claim), ``partly`` (it
+agrees in some runs or cells only), ``not reproduced``, ``qualitative`` (the paper states it in
+words or pictures, and a proxy measured here agrees in direction; units that differ from the
+paper's make it a comparison of shapes), and ``not measured`` (no finished runs).
+"""
 
 from __future__ import annotations
 
@@ -7,18 +13,47 @@ from typing import Any, NamedTuple
 
 from aipol_mj import experiments as ex
 from aipol_mj.aipol.config import TABLE_1, AIPoLConfig
-from aipol_mj.reports.figures import format_number
+from aipol_mj.reports.figures import BICYCLE_NAMES, format_number
 
 Rows = Sequence[Mapping[str, Any]]
 
 
+REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_MEASURED = (
+    "reproduced", "partly", "not reproduced", "qualitative", "not measured"
+)
+VERDICTS = (REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_MEASURED)
+#: What each verdict means, for the legend of the reports.
+VERDICT_MEANINGS = {
+    REPRODUCED: "the measurement agrees with the claim",
+    PARTLY: "it agrees in some runs or grid cells only",
+    NOT_REPRODUCED: "it does not agree",
+    QUALITATIVE: "the paper shows it in words or pictures; a proxy measured here agrees",
+    NOT_MEASURED: "no finished runs",
+}
+
+
 class Claim(NamedTuple):
-    """One line of results.md: a claim of the paper, its value there, and ours."""
+    """One row of the report: a claim of the paper, its value there, ours, and the verdict."""
 
     experiment: str
     claim: str
     paper: str
     measured: str
+    verdict: str = NOT_MEASURED
+
+
+def _share(hits: int, total: int) -> str:
+    """The verdict of a claim that holds in ``hits`` of ``total`` runs (or cells)."""
+    if total == 0:
+        return NOT_MEASURED
+    return REPRODUCED if hits == total else PARTLY if hits else NOT_REPRODUCED
+
+
+def runs_text(count: int, total: int | None = None) -> str:
+    """'1 run', '3 of 5 runs'."""
+    if total is None:
+        return f"{count} run" + ("" if count == 1 else "s")
+    return f"{count} of {total} run" + ("" if total == 1 else "s")
 
 
 def claims_of(name: str, rows: Rows) -> list[Claim]:
@@ -34,16 +69,25 @@ def claims_of(name: str, rows: Rows) -> list[Claim]:
 def _count(row: Mapping[str, Any] | None) -> str:
     if row is None or not row["runs"]:
         return "no finished runs"
-    return f"{row['successes']}/{row['runs']}"
+    return runs_text(row["successes"], row["runs"])
 
 
 # Fig. 1 ---------------------------------------------------------------------------------------
 
+_METHOD_NAMES = {
+    "model_based": "AIPoL (known model)",
+    "model_free": "AIPoL (model-free)",
+    "sarsa": "SARSA(lambda)",
+}
+
 
 def _steps(row: Mapping[str, Any] | None) -> str:
     if row is None or row["steps_mean"] is None:
-        return "-"
-    return f"{row['steps_mean']:.0f} ± {row['steps_std']:.0f} steps ({_count(row)} to the goal)"
+        return "no finished runs"
+    return (
+        f"{_count(row)} reach the goal, in {row['steps_mean']:.0f} ± {row['steps_std']:.0f} "
+        "steps"
+    )
 
 
 def _friction(rows: Rows) -> list[Claim]:
@@ -53,20 +97,23 @@ def _friction(rows: Rows) -> list[Claim]:
     if not frictions:
         return [Claim(name, "steps to the goal vs friction (Fig. 1)", "-", "no finished runs")]
     closest = min(frictions, key=lambda f: abs(f - 0.01))
+    aipol = [by[closest, m] for m in ("model_based", "model_free") if (closest, m) in by]
     claims = [
         Claim(
             name,
             f"friction {closest:g}, 1 CD of 1,000 states: both AIPoL variants reach the goal",
             "'excellent' for the known and the unknown model (Sec. 4.2)",
             "; ".join(
-                f"{method}: {_steps(by.get((closest, method)))}"
+                f"{_METHOD_NAMES[method]}: {_steps(by.get((closest, method)))}"
                 for method in ex.METHODS
                 if (closest, method) in by
             ),
+            _share(sum(r["successes"] for r in aipol), sum(r["runs"] for r in aipol)),
         )
     ]
 
-    def compare(low: float, high: float, label: str, paper: str) -> None:
+    def compare(low: float, high: float, label: str, paper: str, winner: str) -> None:
+        """``winner`` ('aipol' or 'sarsa') needs fewer mean steps in ]low, high]."""
         chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
         pairs = [
             (f, by[f, "model_based"], by[f, "sarsa"])
@@ -78,19 +125,36 @@ def _friction(rows: Rows) -> list[Claim]:
         ]
         if not pairs:
             return
-        aipol = sum(a["steps_mean"] < s["steps_mean"] for _, a, s in pairs)
-        sarsa = sum(a["steps_mean"] > s["steps_mean"] for _, a, s in pairs)
-        detail = ", ".join(
-            f"{f:g}: {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in pairs
-        )
+        both_fail = [f for f, a, s in pairs if not a["successes"] and not s["successes"]]
+        decided = [(f, a, s) for f, a, s in pairs if f not in both_fail]
+        better = {
+            "aipol": [(f, a, s) for f, a, s in decided if a["steps_mean"] < s["steps_mean"]],
+            "sarsa": [(f, a, s) for f, a, s in decided if s["steps_mean"] < a["steps_mean"]],
+        }
+        loser = "sarsa" if winner == "aipol" else "aipol"
+        who = {"aipol": "AIPoL (known model)", "sarsa": "SARSA"}
+
+        def listed(items) -> str:
+            return "; ".join(
+                f"at {f:g}, {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in items
+            )
+
+        parts = [
+            f"{who[winner]} needs fewer mean steps at {len(better[winner])} of the "
+            f"{len(decided)} frictions where either reaches the goal"
+            + (f" (AIPoL vs SARSA: {listed(better[winner])})" if better[winner] else "")
+        ]
+        if better[loser]:
+            parts.append(f"{who[loser]} needs fewer {listed(better[loser])}")
+        if both_fail:
+            parts.append(
+                "both miss the goal (1,000 steps, the cap) at "
+                + ", ".join(f"{f:g}" for f in both_fail)
+            )
         claims.append(
             Claim(
-                name,
-                label,
-                paper,
-                f"fewer mean steps for AIPoL (known model) at {aipol}, for SARSA at {sarsa}, "
-                f"equal at {len(pairs) - aipol - sarsa} of {len(pairs)} frictions "
-                f"(AIPoL vs SARSA: {detail})",
+                name, label, paper, "; ".join(parts),
+                _share(len(better[winner]), len(decided)) if decided else NOT_REPRODUCED,
             )
         )
 
@@ -99,24 +163,34 @@ def _friction(rows: Rows) -> list[Claim]:
         0.02,
         "moderate friction ].01, .02]: AIPoL outperforms SARSA",
         "significantly better (Fig. 1)",
+        "aipol",
     )
     compare(
         0.0,
         0.005,
         "low friction: SARSA outperforms AIPoL (quasi-reversible dynamics)",
         "AIPoL dominated by SARSA (Fig. 1)",
+        "sarsa",
     )
     reached = [
         f for f in frictions if any(by.get((f, m)) and by[f, m]["successes"] for m in ex.METHODS)
     ]
+    above = [f for f in frictions if reached and f > max(reached)]
+    if not reached:
+        measured = "no method reaches the goal at any friction"
+    else:
+        measured = f"some method reaches the goal up to friction {max(reached):g}"
+        measured += (
+            "; none from " + ", ".join(f"{f:g}" for f in above) if above
+            else "; the grid has no friction where every method fails"
+        )
     claims.append(
         Claim(
             name,
             "high friction: the engine cannot climb the hill, every method fails",
             "both fail above .02 (paper's dynamics)",
-            f"goal reached by some method up to friction {max(reached):g}"
-            if reached
-            else "no method reached the goal at any friction",
+            measured,
+            QUALITATIVE if above else NOT_REPRODUCED,
         )
     )
     return claims
@@ -125,8 +199,9 @@ def _friction(rows: Rows) -> list[Claim]:
 # Fig. 2 ---------------------------------------------------------------------------------------
 
 
-_BICYCLE_NAMES = {"mujoco": "MuJoCo bicycle", "reference": "paper's bicycle"}
 _RECIPE_NAMES = {"paper": "Table 1", "default": "defaults"}
+# The paper's two budgets, 20 x 5 and 1 x 5 states: "few, short" means at most 100 states.
+_FEW_STATES = 100
 
 
 def _bicycle(rows: Rows) -> list[Claim]:
@@ -138,40 +213,49 @@ def _bicycle(rows: Rows) -> list[Claim]:
         groups.setdefault((row.get("model", "mujoco"), row.get("recipe", "paper")), []).append(row)
     default = AIPoLConfig.for_domain("bicycle")
     for (model, recipe), mine in groups.items():
-        where = f" [{_BICYCLE_NAMES.get(model, model)}, {_RECIPE_NAMES.get(recipe, recipe)}]"
+        where = f" [{BICYCLE_NAMES.get(model, model)}, {_RECIPE_NAMES.get(recipe, recipe)}]"
         by = {(r["n_cds"], r["cd_length"], r["cd_start"]): r for r in mine}
         cells = [
             ((20, 5, "random"), "20 CDs of length 5 from random states balance the bicycle",
-             "100/100 runs balance 30,000 steps"),
-            ((1, 5, "target"), "1 CD of length 5 from the equilibrium suffices", "100/100 runs"),
+             "100 of 100 runs balance 30,000 steps"),
+            ((1, 5, "target"), "1 CD of length 5 from the equilibrium suffices",
+             "100 of 100 runs"),
         ]
         if recipe == "default":
             cells.append((
                 (default.n_cds, default.cd_length, default.cd_start),
                 f"the defaults' {default.n_cds} CDs of up to {default.cd_length} states "
                 f"({default.cd_controller} rider, {default.cd_start} start) balance the bicycle",
-                "-",
+                "(not in the paper)",
             ))
         for cell, claim, paper in cells:
             row = by.get(cell)
             if row is not None:
                 claims.append(Claim(
-                    name, claim + where, paper, f"{_count(row)} runs balance {row['steps']:,} steps"
+                    name, claim + where, paper,
+                    f"{_count(row)} balance {row['steps']:,} steps",
+                    _share(row["successes"], row["runs"]),
                 ))
         perfect = [r for r in mine if r["runs"] and r["successes"] == r["runs"]]
         fewest = min(perfect, key=lambda r: (r["n_cds"] * r["cd_length"], r["n_cds"]), default=None)
+        if fewest is None:
+            verdict = NOT_REPRODUCED if any(r["runs"] for r in mine) else NOT_MEASURED
+        else:
+            few = fewest["n_cds"] * fewest["cd_length"] <= _FEW_STATES
+            verdict = REPRODUCED if few else PARTLY
         claims.append(
             Claim(
                 name,
                 "few, short CDs are enough (Fig. 2)" + where,
                 "20 x 5 (random), 1 x 5 (equilibrium)",
-                "smallest CD budget with every run balancing: "
-                + (
-                    f"{fewest['n_cds']} x {fewest['cd_length']} ({fewest['cd_start']} start, "
-                    f"{fewest['runs']} runs)"
+                (
+                    f"the smallest CD budget where every run balances: {fewest['n_cds']} CDs "
+                    f"x {fewest['cd_length']} states ({fewest['cd_start']} start, "
+                    f"{runs_text(fewest['runs'])})"
                     if fewest
-                    else "none in this grid"
+                    else "no CD budget of this grid balances in every run"
                 ),
+                verdict,
             )
         )
     return claims
@@ -197,22 +281,25 @@ def _maps(rows: Rows) -> list[Claim]:
         Claim(
             name,
             "U is very smooth compared to SARSA's value (Fig. 3.b-c)",
-            "qualitative",
-            f"roughness (mean abs Laplacian of the map scaled to [0, 1]): U "
-            f"{format_number(u)}, SARSA {format_number(sarsa)}",
+            "qualitative (pictures)",
+            f"roughness, the mean absolute Laplacian of each map scaled to [0, 1] (lower is "
+            f"smoother): U {format_number(u)}, SARSA's value {format_number(sarsa)}",
+            QUALITATIVE if u < sarsa else NOT_REPRODUCED,
         ),
         Claim(
             name,
             "pi_Q is much simpler than SARSA's policy (Fig. 3.e-f)",
-            "qualitative",
-            f"share of neighbouring grid cells with different actions: pi_Q "
+            "qualitative (pictures)",
+            f"share of neighbouring grid cells whose actions differ (lower is simpler): pi_Q "
             f"{format_number(pi_q)}, SARSA {format_number(pi_s)} (pi_U {format_number(pi_u)})",
+            QUALITATIVE if pi_q < pi_s else NOT_REPRODUCED,
         ),
         Claim(
             name,
             "a typical model-free AIPoL trajectory reaches the goal (Fig. 3.d)",
             "reaches it",
-            f"{reached}/{len(done)} runs reach it (steps: {steps})",
+            f"{runs_text(reached, len(done))} reach it (in {steps} steps)",
+            _share(reached, len(done)),
         ),
     ]
 
@@ -226,11 +313,15 @@ def _pool(rows: Rows) -> str:
         return "no finished runs"
     successes = sum(r["successes"] for r in rows)
     times = [r["time_to_up_mean"] for r in rows if r["time_to_up_mean"] is not None]
-    time_text = f", mean time to up {sum(times) / len(times):.1f} s" if times else ""
-    cells = ", ".join(
-        f"(C {r['C']:g}, 1/s2 {r['gamma']:g}: {r['successes']}/{r['runs']})" for r in rows
+    time_text = f"; up after {sum(times) / len(times):.1f} s on average" if times else ""
+    cells = "; ".join(
+        f"C {r['C']:g}, 1/sigma^2 {r['gamma']:g}: {r['successes']} of {r['runs']}" for r in rows
     )
-    return f"{successes}/{runs} succeed{time_text} [{cells}]"
+    return f"{runs_text(successes, runs)} swing up and stay up{time_text} (cells: {cells})"
+
+
+def _pool_verdict(rows: Rows) -> str:
+    return _share(sum(r["successes"] for r in rows), sum(r["runs"] for r in rows))
 
 
 def _neighbours(rows: Rows, C: float, gamma: float) -> list[Mapping[str, Any]]:
@@ -270,12 +361,18 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
     gammas = sorted({r["gamma"] for r in grid})
     good = [r for r in grid if r["C"] == 1.0 and 1.7 <= r["gamma"] <= 2.7]
     if good:
+        verdict = _pool_verdict(good)
+        times = [r["time_to_up_mean"] for r in good if r["time_to_up_mean"] is not None]
+        # "About 3 s": within a factor 1.5 of it; slower, the swing-up holds but not the time.
+        if verdict == REPRODUCED and times and sum(times) / len(times) > 4.5:
+            verdict = PARTLY
         claims.append(
             Claim(
                 name,
                 tag + "C = 1, 1/sigma^2 in [1.7, 2.7]: up in about 3 s, and stays",
                 "success, 3 s",
                 _pool(good),
+                verdict,
             )
         )
     # 'Very small' is not given a number: the cells of C <= 1e-3 and 1/sigma^2 <= 0.5.
@@ -287,6 +384,7 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
                 tag + "C and 1/sigma^2 both very small (C <= 1e-3, 1/sigma^2 <= .5): success",
                 "success",
                 _pool(small),
+                _pool_verdict(small),
             )
         )
     paper_C, paper_gamma = TABLE_1["pendulum"]["u_C"], TABLE_1["pendulum"]["u_gamma"]
@@ -295,9 +393,10 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
         claims.append(
             Claim(
                 name,
-                tag + f"Table 1's C = {paper_C:g}, 1/sigma^2 = {paper_gamma:g}",
+                tag + f"Table 1's C = {paper_C:g}, 1/sigma^2 = {paper_gamma:g}: success",
                 "success",
                 _pool(table_1),
+                _pool_verdict(table_1),
             )
         )
     default = AIPoLConfig.for_domain("pendulum")
@@ -306,11 +405,14 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
         near = _neighbours(grid, default.u_C, default.u_gamma)
         worst = min(near, key=lambda r: r["successes"] / max(r["runs"], 1)) if near else None
         worst_text = (
-            f"; worst neighbouring cell (C {worst['C']:g}, 1/s2 {worst['gamma']:g}) "
-            f"{worst['successes']}/{worst['runs']}"
+            f"; its worst neighbouring cell (C {worst['C']:g}, 1/sigma^2 {worst['gamma']:g}): "
+            f"{runs_text(worst['successes'], worst['runs'])}"
             if worst
             else ""
         )
+        verdict = _pool_verdict(mine)
+        if verdict == REPRODUCED and worst and worst["successes"] < worst["runs"]:
+            verdict = PARTLY
         claims.append(
             Claim(
                 name,
@@ -321,38 +423,49 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
                 + ": it and its neighbouring cells succeed",
                 "(not in the paper)",
                 _pool(mine) + worst_text,
+                verdict,
             )
         )
     if controls:
+        learned = sum(r["successes"] for r in grid) / max(sum(r["runs"] for r in grid), 1)
+        failed = sum(r["runs"] - r["successes"] for r in controls)
+        total = sum(r["runs"] for r in controls)
+        verdict = _share(failed, total)
+        if verdict == PARTLY and 1 - failed / total >= learned:
+            verdict = NOT_REPRODUCED  # the constant U does as well as the learned ones
         claims.append(
             Claim(
                 name,
-                tag + "control: the same planner on a constant U",
+                tag + "control: the same planner on a constant U fails (U does the work)",
                 "(not in the paper)",
                 _pool(controls),
+                verdict,
             )
         )
     if len(gammas) > 1:
         wide = [r for r in grid if r["gamma"] == gammas[0]]
         reached, successes = sum(r["reached_up"] for r in wide), sum(r["successes"] for r in wide)
+        runs = sum(r["runs"] for r in wide)
         claims.append(
             Claim(
                 name,
                 tag + f"widest kernel (1/sigma^2 = {gammas[0]:g}): up, then falls over",
                 "reaches the top, falls on the other side",
-                f"{reached}/{sum(r['runs'] for r in wide)} runs reach the up-state, "
-                f"{successes} stay",
+                f"{runs_text(reached, runs)} reach the up-state; {successes} of them stay up",
+                _share(reached - successes, runs),
             )
         )
         narrow = [r for r in grid if r["gamma"] == gammas[-1]]
         reached = sum(r["reached_up"] for r in narrow)
+        runs = sum(r["runs"] for r in narrow)
         claims.append(
             Claim(
                 name,
                 tag + f"narrowest kernel (1/sigma^2 = {gammas[-1]:g}): no generalisation, "
                 "never up",
                 "does not reach the top",
-                f"{reached}/{sum(r['runs'] for r in narrow)} runs reach the up-state",
+                f"{runs_text(reached, runs)} reach the up-state",
+                _share(runs - reached, runs),
             )
         )
     return claims

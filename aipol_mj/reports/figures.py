@@ -18,6 +18,8 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+#: The bicycles of Fig. 2, named as results.md names them.
+BICYCLE_NAMES = {"mujoco": "MuJoCo bicycle", "reference": "paper's bicycle"}
 # Paper's Fig. 3 colours: red forward, blue backward, green neutral.
 ACTION_COLOURS = {"backward": "tab:blue", "neutral": "tab:green", "forward": "tab:red"}
 METHOD_STYLES = {
@@ -25,6 +27,13 @@ METHOD_STYLES = {
     "model_free": dict(color="tab:cyan", linestyle="-.", label="AIPoL, model-free (pi_Q)"),
     "sarsa": dict(color="tab:red", linestyle="--", label="SARSA(lambda)"),
 }
+
+
+def csv_value(value: Any) -> Any:
+    """A float to 10 significant digits (5.35, not 5.3500000000000005); others as they are."""
+    if isinstance(value, float) and math.isfinite(value):
+        return f"{value:.10g}"
+    return value
 
 
 def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
@@ -36,7 +45,7 @@ def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     with path.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows({k: csv_value(v) for k, v in row.items()} for row in rows)
     return path
 
 
@@ -55,14 +64,23 @@ def _no_data(path: str | Path, title: str) -> Path:
     return _save(figure, path)
 
 
+#: The mountain car's episode: a run that misses the goal counts this many steps.
+STEP_CAP = 1_000
+
+
 def friction_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
-    """Fig. 1: steps per episode (mean and standard deviation over runs) against friction."""
+    """Fig. 1: steps per episode (mean and standard deviation over runs) against friction.
+
+    A run that misses the goal counts the episode's 1,000 steps, so no run lies above the cap:
+    the bars and bands (one standard deviation) are clipped to [0, 1,000].
+    """
     title = "Mountain car: steps to the goal vs friction"
     rows = [r for r in rows if r["steps_mean"] is not None]
     if not rows:
         return _no_data(path, title)
-    figure = Figure(layout="constrained", figsize=(6, 4))
+    figure = Figure(layout="constrained", figsize=(6.5, 4.5))
     axes = figure.add_subplot()
+    runs = 0
     for method, style in METHOD_STYLES.items():
         mine = sorted((r for r in rows if r["method"] == method), key=lambda r: r["friction"])
         if not mine:
@@ -70,13 +88,27 @@ def friction_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path
         x = np.array([r["friction"] for r in mine])
         mean = np.array([r["steps_mean"] for r in mine])
         std = np.array([r["steps_std"] for r in mine])
-        runs = max(r["runs"] for r in mine)
-        axes.errorbar(x, mean, yerr=std, capsize=3, marker="o", markersize=4, **style)
-        axes.fill_between(x, mean - std, mean + std, color=style["color"], alpha=0.1)
+        low, high = np.clip(mean - std, 0, STEP_CAP), np.clip(mean + std, 0, STEP_CAP)
+        runs = max(runs, max(r["runs"] for r in mine))
+        axes.errorbar(
+            x, mean, yerr=np.maximum((mean - low, high - mean), 0), capsize=3, marker="o",
+            markersize=4, **style,
+        )
+        axes.fill_between(x, low, high, color=style["color"], alpha=0.1)
+    axes.axhline(STEP_CAP, color="grey", linewidth=0.8, linestyle=":")
+    axes.text(
+        axes.get_xlim()[0], STEP_CAP, " cap: goal not reached", va="bottom", fontsize=8,
+        color="grey",
+    )
+    axes.set_ylim(0, STEP_CAP * 1.08)
     axes.set_xlabel("friction (fraction of speed lost per control step)")
-    axes.set_ylabel("steps per episode (1,000 = goal not reached)")
-    axes.set_title(f"{title} ({runs} runs per point)")
-    axes.legend()
+    axes.set_ylabel(f"steps per episode ({STEP_CAP:,} = goal not reached)")
+    axes.set_title(
+        f"{title}\npoints: mean of {runs} run{'s' if runs != 1 else ''}; bars and bands: "
+        f"± 1 standard deviation, clipped to [0, {STEP_CAP:,}]",
+        fontsize=10,
+    )
+    axes.legend(fontsize=8)
     axes.grid(alpha=0.3)
     return _save(figure, path)
 
@@ -143,8 +175,8 @@ def bicycle_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         runs, steps = max(r["runs"] for r in mine), mine[0]["steps"]
         recipe_name = "Table 1" if recipe == "paper" else "defaults"
         axes.set_title(
-            f"{model} bicycle, {recipe_name}: CDs from the {start} start\n"
-            f"({runs} runs, {steps:,} steps)"
+            f"{BICYCLE_NAMES.get(model, model)}, {recipe_name}: CDs from the {start} start\n"
+            f"({runs} run{'s' if runs != 1 else ''}, {steps:,} steps)"
         )
     figure.colorbar(image, ax=figure.axes, label="fraction balancing")
     figure.suptitle(title)
@@ -217,14 +249,18 @@ def maps_figure(result: Mapping[str, Any], path: str | Path, seed: int | None = 
     panels[0, 0].plot(cd[0, 0], cd[0, 1], "o", color="tab:orange", label="start (target state)")
     panels[0, 0].legend(loc="lower right", fontsize=8)
     plane(panels[0, 0], f"(a) counter-demonstration ({len(cd)} states, neutral)")
-    for axes, key, title in (
-        (panels[0, 1], "u", "(b) pseudo-value U (AIPoL)"),
-        (panels[0, 2], "sarsa_value", "(c) SARSA's value max_a Q"),
+    # U is a ranking: only its order means something, so it is shown rescaled to [0, 1].
+    u = np.array(result["u"], dtype=float)
+    span = float(np.ptp(u))
+    u = (u - u.min()) / span if span > 0 else np.zeros_like(u)
+    for axes, values, title, label in (
+        (panels[0, 1], u, "(b) pseudo-value U (AIPoL)",
+         "U rescaled to [0, 1] (1: highest-ranked state)"),
+        (panels[0, 2], np.array(result["sarsa_value"]), "(c) SARSA's value max_a Q",
+         "max_a Q (about minus the steps to the goal)"),
     ):
-        image = axes.imshow(
-            np.array(result[key]), origin="lower", extent=extent, aspect="auto", cmap="viridis"
-        )
-        figure.colorbar(image, ax=axes)
+        image = axes.imshow(values, origin="lower", extent=extent, aspect="auto", cmap="viridis")
+        figure.colorbar(image, ax=axes, label=label)
         plane(axes, title)
     path_xy = np.array(result["trajectory"])
     panels[0, 3].plot(path_xy[:, 0], path_xy[:, 1], "-", color="tab:purple", linewidth=1)
