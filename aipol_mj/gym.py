@@ -20,9 +20,10 @@ in key order; ``env.unwrapped.observation_keys`` names the entries); actions ind
 ``env.unwrapped.task.actions``. The observation space is bounded where the physics bounds an
 entry (`OBSERVATION_LIMITS`: the car's position and speed, the pendulum's cos and sin), and
 unbounded elsewhere. Each id registers its ``max_episode_steps`` (the task's default episode;
-give ``max_episode_steps=`` to ``make`` beside a longer ``time_limit``). ``terminated`` marks the task's own end (goal, fall or success
-with ``stop_on_success``), ``truncated`` its time limit. Extra keyword arguments of
-``gymnasium.make`` go to the task factory (``friction``, ``start``, ``time_limit``...).
+give ``max_episode_steps=`` to ``make`` beside a longer ``time_limit``). ``terminated`` marks
+the task's own end (goal, fall or success with ``stop_on_success``), ``truncated`` its time
+limit. Extra keyword arguments of ``gymnasium.make`` go to the task factory (``friction``,
+``start``, ``time_limit``...).
 
 After ``terminated`` or ``truncated``, ``step`` raises gymnasium's ``ResetNeeded`` until
 ``reset`` (dm_control would start a new episode by itself, with a None reward); so does a

@@ -7,19 +7,27 @@
 All runs of the chosen experiments go through one `aipol_mj.experiments.sweep.run_sweep` call
 (one pool, so no core idles between experiments) into ``OUT/results.sqlite``; rerunning
 resumes. Then each experiment's table goes to ``OUT/<experiment>.csv`` and its figure to
-``OUT/<experiment>.png``, ``OUT/results.md`` sets each claim of the paper beside the measured
-value, and ``OUT/videos/<domain>.mp4`` shows one episode of a model-based AIPoL agent per
-domain (`aipol_mj.reports`). This module only orchestrates; ``aipol-mj reproduce`` is its
-command line (`aipol_mj.cli`).
+``OUT/<experiment>.png``, ``OUT/results.md`` and ``OUT/index.html`` (the same report as a page
+to open in a browser) set each claim of the paper beside the measured value with a verdict,
+and ``OUT/videos/<domain>.mp4`` shows one episode of a model-based AIPoL agent per domain
+(`aipol_mj.reports`). ``OUT/timings.json`` keeps the wall and CPU time of every invocation, so
+that a rerun reusing the stored runs reports the timings of those that ran them; a rerun
+without videos lists the videos already there. This module only orchestrates; ``aipol-mj
+reproduce`` is its command line (`aipol_mj.cli`).
 """
 
 from __future__ import annotations
 
+import datetime
 import os
+import resource
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import psutil
+from tqdm import tqdm
 
 from aipol_mj import experiments as ex  # `experiments` names reproduce's argument
 from aipol_mj.experiments.store import ResultStore, RunRecord
@@ -31,8 +39,16 @@ from aipol_mj.experiments.sweep import (
     run_sweep,
 )
 from aipol_mj.reports.claims import claims_of
-from aipol_mj.reports.results import ReproduceReport, results_markdown, write_experiment
-from aipol_mj.reports.videos import record_videos
+from aipol_mj.reports.html import report_html
+from aipol_mj.reports.results import (
+    ReproduceReport,
+    read_sessions,
+    report_content,
+    results_markdown,
+    write_experiment,
+    write_sessions,
+)
+from aipol_mj.reports.videos import existing_videos, record_videos
 from aipol_mj.validation import validate_output_folder
 
 __all__ = ["ReproduceReport", "check_experiments", "prepare_output", "reproduce"]
@@ -95,7 +111,12 @@ def reproduce(
     built = [ex.build(name, quick=quick, **grids.get(name, {})) for name in names]
     out = prepare_output(out)
     database = default_database(out)
+    session: dict[str, Any] = {
+        "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "backend": backend,
+    }
     with ResultStore(database) as store:
+        cpu = CpuClock()
         # Fig. 3's few long runs first, so that no core idles at the end.
         sweep = run_sweep(
             sorted(built, key=lambda e: e.name != ex.MAPS),
@@ -106,31 +127,80 @@ def reproduce(
             retry_failed=retry_failed,
             progress=progress,
         )
+        session.update(
+            executed=sweep.executed, failed=sweep.failed, workers=sweep.workers,
+            sweep_wall_s=sweep.seconds,
+            # Ray's workers run elsewhere: their CPU time is not this machine's to read.
+            sweep_cpu_s=cpu.seconds() if backend == "local" else None,
+        )
         report = ReproduceReport(out=out, database=database, sweep=sweep)
-        tables = {}
-        for experiment in built:
+        started = time.perf_counter()
+        for experiment in tqdm(built, desc="figures and tables", unit="figure",
+                               disable=not progress):
             report.files.extend(write_experiment(experiment, store, out))
-            tables[experiment.name] = ex.table(
-                experiment.name, experiment_records(store, experiment)
-            )
-            report.claims.extend(claims_of(experiment.name, tables[experiment.name]))
+            table = ex.table(experiment.name, experiment_records(store, experiment))
+            report.claims.extend(claims_of(experiment.name, table))
+        session["figures_wall_s"] = time.perf_counter() - started
         stored = _stored(store, built)
-    results = out / "results.md"
-    report.files.append(results)
-    workers_used = report.sweep.workers or workers
+    sessions = [*read_sessions(out), session]
+    report.sessions = sessions
+    results, page = out / "results.md", out / "index.html"
+    report.files += [results, page]
 
-    def write_results() -> None:
-        report.seconds = time.perf_counter() - begin
-        results.write_text(results_markdown(report, built, stored, quick, backend, workers_used))
+    def write_report() -> None:
+        report.seconds = session["total_wall_s"] = time.perf_counter() - begin
+        content = report_content(report, built, stored, quick, backend, workers)
+        results.write_text(results_markdown(content))
+        page.write_text(report_html(content))
+        write_sessions(out, sessions)
 
-    write_results()  # before the videos, so that a failed video loses no table
+    report.videos = existing_videos(out)  # a rerun without videos keeps those it finds
+    write_report()  # before the videos, so that a failed video loses no table
     if videos:
+        started = time.perf_counter()
         try:
-            report.videos = record_videos(out)
+            report.videos = record_videos(out, progress=progress)
+            session["videos_wall_s"] = time.perf_counter() - started
         except (RuntimeError, ValueError, OSError) as error:  # no OpenGL, no ffmpeg
             report.warnings.append(f"videos not recorded: {error}")
-        write_results()
+        write_report()
     return report
+
+
+class CpuClock:
+    """CPU time (user + system) of this process and its child processes since its creation.
+
+    The sweep's local workers are children; those alive at both ends count their difference,
+    those that ended and were reaped in between count through ``RUSAGE_CHILDREN``.
+    """
+
+    def __init__(self) -> None:
+        self._process = psutil.Process()
+        self._self = time.process_time()
+        self._reaped = self._reaped_seconds()
+        self._children = self._child_seconds()
+
+    @staticmethod
+    def _reaped_seconds() -> float:
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
+    def _child_seconds(self) -> dict[int, float]:
+        seconds = {}
+        for child in self._process.children(recursive=True):
+            try:
+                times = child.cpu_times()
+            except psutil.Error:  # ended meanwhile
+                continue
+            seconds[child.pid] = times.user + times.system
+        return seconds
+
+    def seconds(self) -> float:
+        """CPU seconds used since the clock was made."""
+        now = self._child_seconds()
+        children = sum(value - self._children.get(pid, 0.0) for pid, value in now.items())
+        reaped = self._reaped_seconds() - self._reaped
+        return time.process_time() - self._self + max(children, 0.0) + reaped
 
 
 def _stored(store: ResultStore, built: Sequence[Experiment]) -> dict[str, list[RunRecord]]:

@@ -4,19 +4,26 @@ from __future__ import annotations
 
 import csv
 import importlib
+import json
 import sqlite3
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
 from pathlib import Path
 
 import mediapy
+import numpy as np
 import pytest
 
-from aipol_mj import cli, experiments
+from aipol_mj import cli, experiments, render
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.sweep import ResultStore, experiment_records
-from aipol_mj.reports.claims import claims_of
+from aipol_mj.reports.claims import VERDICTS, claims_of
+from aipol_mj.reports.figures import write_csv
 from aipol_mj.reports.results import estimate_paper_seconds
 from aipol_mj.reports.videos import record_videos
-from aipol_mj.reproduce import reproduce
+from aipol_mj.reproduce import CpuClock, reproduce
 
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "agents"
 
@@ -173,14 +180,26 @@ def test_claims_compare_methods():
         row(0.02, "model_based", 1000.0, 0),
         row(0.02, "sarsa", 1000.0, 0),
     ]
-    claims = {c.claim.split(":")[0]: c.measured for c in claims_of(experiments.FRICTION, rows)}
-    assert claims["moderate friction ].01, .02]"].startswith(
-        "fewer mean steps for AIPoL (known model) at 1, for SARSA at 0, equal at 1 of 2 frictions"
+    claims = {c.claim.split(":")[0]: c for c in claims_of(experiments.FRICTION, rows)}
+    moderate = claims["moderate friction ].01, .02]"]
+    assert moderate.measured == (
+        "AIPoL (known model) needs fewer mean steps at 1 of the 1 frictions where either "
+        "reaches the goal (AIPoL vs SARSA: at 0.015, 240 vs 400); both miss the goal (1,000 "
+        "steps, the cap) at 0.02"
     )
-    assert claims["low friction"].startswith(
-        "fewer mean steps for AIPoL (known model) at 0, for SARSA at 1, equal at 0 of 1 frictions"
-    )
-    assert claims["high friction"] == "goal reached by some method up to friction 0.015"
+    assert moderate.verdict == "reproduced"
+    low = claims["low friction"]
+    assert low.measured.startswith("SARSA needs fewer mean steps at 1 of the 1 frictions")
+    assert low.verdict == "reproduced"
+    high = claims["high friction"]
+    assert high.measured == "some method reaches the goal up to friction 0.015; none from 0.02"
+    assert high.verdict == "qualitative"
+    # SARSA wins at the moderate friction: AIPoL's claim is then not reproduced there.
+    rows[3]["steps_mean"] = 200.0
+    claims = {c.claim.split(":")[0]: c for c in claims_of(experiments.FRICTION, rows)}
+    moderate = claims["moderate friction ].01, .02]"]
+    assert moderate.verdict == "not reproduced"
+    assert "SARSA needs fewer at 0.015, 240 vs 200" in moderate.measured
 
 
 def test_paper_scale_estimate_scales_balanced_bicycle_runs(tiny_run):
@@ -212,13 +231,117 @@ def test_pendulum_claims_per_unit_reading_with_the_control_and_the_defaults_neig
     rows = [row(u, C, g, 2 if g == 10.0 else 10) for u in ("scaled", "paper")
             for C in (1e-5, default.u_C, 1.0) for g in (2.2, default.u_gamma, 10.0)]
     rows.append(row("scaled", default.u_C, default.u_gamma, 0, control=True))
-    claims = {c.claim: c.measured for c in claims_of(experiments.PENDULUM, rows)}
-    assert claims["[paper units, default CDs] C = 1, 1/sigma^2 in [1.7, 2.7]: up in about 3 s, "
-                  "and stays"].startswith("10/10 succeed")
-    mine = next(v for k, v in claims.items() if k.startswith("[scaled units, default CDs] this"))
+    found = claims_of(experiments.PENDULUM, rows)
+    claims = {c.claim: c.measured for c in found}
+    verdicts = {c.claim: c.verdict for c in found}
+    good = ("[paper units, default CDs] C = 1, 1/sigma^2 in [1.7, 2.7]: up in about 3 s, "
+            "and stays")
+    assert claims[good].startswith("10 of 10 runs swing up and stay up; up after 5.0 s")
+    assert verdicts[good] == "partly"  # up and stayed up, but after 5 s rather than about 3
+    mine = next(k for k in claims if k.startswith("[scaled units, default CDs] this"))
     # Its neighbours include the cells at 1/sigma^2 10, which fail 8 runs of 10.
-    assert mine.startswith("10/10")
-    assert mine.endswith("worst neighbouring cell (C 1e-05, 1/s2 10) 2/10")
-    assert claims["[scaled units, default CDs] control: the same planner on a constant U"
-                  ].startswith("0/10")
+    assert claims[mine].startswith("10 of 10 runs")
+    assert claims[mine].endswith(
+        "its worst neighbouring cell (C 1e-05, 1/sigma^2 10): 2 of 10 runs"
+    )
+    assert verdicts[mine] == "partly"
+    control = "[scaled units, default CDs] control: the same planner on a constant U fails " \
+        "(U does the work)"
+    assert claims[control].startswith("0 of 10 runs") and verdicts[control] == "reproduced"
     assert not any(k.startswith("[paper units, default CDs] control") for k in claims)
+
+
+class _References(HTMLParser):
+    """The files a page refers to (img, video, source, a), and its table cells."""
+
+    def __init__(self):
+        super().__init__()
+        self.files, self.cells, self.tags = [], [], []
+        self._cell = None
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        attrs = dict(attrs)
+        for key in ("src", "href"):
+            if attrs.get(key):
+                self.files.append(attrs[key])
+        if tag == "td":
+            self._cell = ""
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell += data
+
+    def handle_endtag(self, tag):
+        if tag == "td":
+            self.cells.append(self._cell)
+            self._cell = None
+
+
+def test_the_html_report_refers_only_to_files_beside_it(tiny_run):
+    out, report = tiny_run
+    page = out / "index.html"
+    assert page in report.files
+    parser = _References()
+    parser.feed(page.read_text())
+    assert parser.files, "the page shows no figure"
+    for reference in parser.files:
+        assert "://" not in reference and not reference.startswith("/"), reference
+        assert (out / reference).is_file(), reference
+    for name in experiments.EXPERIMENTS:
+        assert f"{name}.png" in parser.files
+    verdicts = [cell for cell in parser.cells if cell in VERDICTS]
+    assert len(verdicts) == len(report.claims) > 0  # one verdict per claim row
+    assert "script" not in parser.tags and "link" not in parser.tags  # nothing fetched
+    text = (out / "results.md").read_text()
+    assert "| verdict |" in text
+    assert all(f"| **{c.verdict}** |" in text for c in report.claims)
+
+
+def test_a_rerun_keeps_the_timings_and_the_videos_of_the_first(tiny_run):
+    out, report = tiny_run
+    first = (out / "results.md").read_text()
+    assert f"The sweep ran {report.sweep.executed} runs on 2 workers" in first
+    assert "CPU time (the process and its workers)" in first
+    video = out / "videos" / "pendulum.mp4"
+    frames = np.zeros((4, 32, 32, 3), dtype=np.uint8)
+    render.write_video(video, frames, fps=20)
+    again = reproduce(out, quick=True, grids=TINY, videos=False, progress=False)
+    assert again.sweep.executed == 0 and again.videos == [video]
+    text = (out / "results.md").read_text()
+    assert f"The sweep ran {report.sweep.executed} runs on 2 workers" in text
+    assert "on - workers" not in text and "0.0 min on" not in text
+    assert "## Videos" in text and "(videos/pendulum.mp4)" in text
+    assert '<video controls loop muted preload="metadata" src="videos/pendulum.mp4">' in (
+        out / "index.html"
+    ).read_text()
+    sessions = json.loads((out / "timings.json").read_text())
+    assert [s["executed"] for s in sessions][-1] == 0 and sessions[0]["executed"] > 0
+
+
+def test_cpu_time_counts_busy_workers_and_not_their_waiting():
+    busy = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass"
+    clock = CpuClock()
+    subprocess.run([sys.executable, "-c", busy], check=True)
+    assert clock.seconds() >= 0.5
+    clock = CpuClock()
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import time; time.sleep(1.0)"], check=True)
+    assert time.perf_counter() - started >= 1.0
+    assert clock.seconds() < 0.5  # a second of wall time, little CPU time
+
+
+def test_the_paper_scale_estimate_uses_cpu_time(tiny_run):
+    _, report = tiny_run
+    with ResultStore(report.database) as store:
+        built = experiments.build(experiments.FRICTION, quick=True, **TINY[experiments.FRICTION])
+        records = experiment_records(store, built)
+    wall = estimate_paper_seconds({built.name: records}, [built], workers=2)
+    cpu = estimate_paper_seconds({built.name: records}, [built], workers=2, cpu_per_wall=0.4)
+    assert cpu[built.name] == pytest.approx(0.4 * wall[built.name])
+
+
+def test_csv_floats_are_written_with_sensible_precision(tmp_path):
+    path = write_csv(tmp_path / "t.csv", [{"a": 5.3500000000000005, "b": 3, "c": None,
+                                           "d": 0.1 + 0.2}])
+    assert path.read_text().splitlines() == ["a,b,c,d", "5.35,3,,0.3"]

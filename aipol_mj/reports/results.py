@@ -3,22 +3,31 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import platform
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from aipol_mj import experiments
 from aipol_mj.experiments.maps import grid_rows
 from aipol_mj.experiments.store import ResultStore, RunRecord
 from aipol_mj.experiments.sweep import Experiment, SweepReport, experiment_records
 from aipol_mj.reports import figures
-from aipol_mj.reports.claims import Claim
+from aipol_mj.reports.claims import VERDICT_MEANINGS, VERDICTS, Claim
+
+#: Where a reproduction keeps the timings of its invocations, beside results.sqlite.
+TIMINGS_FILE = "timings.json"
 
 
 @dataclasses.dataclass
 class ReproduceReport:
-    """What `reproduce` wrote, and how long it took."""
+    """What `reproduce` wrote, and how long it took.
+
+    ``sessions`` holds the timings of every invocation on this output folder (`TIMINGS_FILE`),
+    this one last: a rerun that reuses the stored runs keeps the timings of those that ran them.
+    """
 
     out: Path
     database: Path
@@ -28,6 +37,26 @@ class ReproduceReport:
     claims: list[Claim] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
     warnings: list[str] = dataclasses.field(default_factory=list)
+    sessions: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+
+
+def read_sessions(out: Path) -> list[dict[str, Any]]:
+    """The timings of the earlier invocations on ``out`` ([] if none, or unreadable)."""
+    path = out / TIMINGS_FILE
+    try:
+        sessions = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    return [s for s in sessions if isinstance(s, dict)] if isinstance(sessions, list) else []
+
+
+def write_sessions(out: Path, sessions: Sequence[dict[str, Any]]) -> Path:
+    """Writes the timings of every invocation (JSON), atomically."""
+    path = out / TIMINGS_FILE
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps(list(sessions), indent=2))
+    os.replace(partial, path)
+    return path
 
 
 def write_experiment(experiment: Experiment, store: ResultStore, out: Path) -> list[Path]:
@@ -57,13 +86,18 @@ def write_experiment(experiment: Experiment, store: ResultStore, out: Path) -> l
 
 
 def estimate_paper_seconds(
-    finished: dict[str, list[RunRecord]], measured: Sequence[Experiment], workers: int
+    finished: dict[str, list[RunRecord]],
+    measured: Sequence[Experiment],
+    workers: int,
+    cpu_per_wall: float = 1.0,
 ) -> dict[str, float]:
-    """Wall seconds of each paper-scale experiment on ``workers`` cores, from measured runs.
+    """Wall seconds of each paper-scale experiment on ``workers`` dedicated cores.
 
-    The mean time of a measured run times the paper's number of runs, over the workers. A
-    bicycle run that balanced all its steps is scaled to the paper's steps (its cost grows with
-    them); one that fell would fall as early at paper scale.
+    The mean CPU time of a measured run (its wall time times ``cpu_per_wall``, the sweep's
+    CPU time over its runs' summed wall time: below 1 on a loaded machine) times the paper's
+    number of runs, over the workers. A bicycle run that balanced all its steps is scaled to
+    the paper's steps (its cost grows with them); one that fell would fall as early at paper
+    scale.
     """
     estimates = {}
     for experiment in measured:
@@ -76,78 +110,210 @@ def estimate_paper_seconds(
             scale = 1.0
             if experiment.name == experiments.BICYCLE and record.result["success"]:
                 scale = paper.grid[0]["steps"] / record.config["steps"]
-            seconds.append(record.duration_s * scale)
+            seconds.append(record.duration_s * scale * cpu_per_wall)
         estimates[experiment.name] = sum(seconds) / len(seconds) * len(paper) / workers
     return estimates
 
 
-def results_markdown(
+#: A caption per experiment's figure, for results.md and index.html.
+FIGURE_CAPTIONS = {
+    experiments.FRICTION: "Fig. 1, mountain car: steps to the goal against friction, for AIPoL "
+    "with and without the model and SARSA(lambda). Points: the mean over runs; bars and bands: "
+    "one standard deviation, clipped to the 1,000-step cap (a run that misses the goal counts "
+    "1,000).",
+    experiments.BICYCLE: "Fig. 2, bicycle: the fraction of runs that balance, against the number "
+    "and the length of the counter-demonstrations, on the MuJoCo bicycle and the paper's "
+    "bicycle, for Table 1's recipe and the package's defaults.",
+    experiments.MAPS: "Fig. 3, mountain car over its state plane: the counter-demonstration, U "
+    "(rescaled to [0, 1]), SARSA's value, one model-free AIPoL trajectory, and the policy maps "
+    "of pi_U, pi_Q and SARSA.",
+    experiments.PENDULUM: "Fig. 4, pendulum: the success rate (up, and stayed up) and the mean "
+    "time to the up-state over the RankSVM's C and 1/sigma^2.",
+}
+
+
+def _minutes(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds / 60:.1f} min"
+
+
+def _plural(count: int, noun: str) -> str:
+    return f"{count:,} {noun}" + ("" if count == 1 else "s")
+
+
+@dataclasses.dataclass
+class ReportContent:
+    """What results.md and index.html show, in words and paths (relative to the output)."""
+
+    title: str
+    facts: list[tuple[str, str]]
+    note: str
+    claims: list[Claim]
+    figures: list[tuple[str, str]]  # (file name, caption)
+    videos: list[str]  # paths relative to the output folder
+    runs: list[tuple[str, str, int, str]]  # (experiment, finished/total, failed, mean run time)
+    timings: list[str]
+    failed: list[str]
+    warnings: list[str]
+
+
+def _sweep_sessions(sessions: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [s for s in sessions if s.get("executed")]
+
+
+def report_content(
     report: ReproduceReport,
     built: Sequence[Experiment],
     stored: dict[str, list[RunRecord]],
     quick: bool,
     backend: str,
     workers: int | None = None,
-) -> str:
-    """The text of results.md: claims beside measurements, then figures and timings."""
-    scale = "quick (reduced)" if quick else "paper"
-    lines = [
-        "# AIPoL (Sebag et al., ECML-PKDD 2016): the paper's claims and this run's measurements",
-        "",
-        f"Scale: {scale}. Backend: {backend}, {report.sweep.executed} runs executed now, "
-        f"{report.sweep.skipped} reused from `{report.database.name}`, "
-        f"{report.sweep.failed} failed now. Wall time: {report.seconds / 60:.1f} min "
-        f"(sweep {report.sweep.seconds / 60:.1f} min on {report.sweep.workers or '-'} workers; "
-        f"this machine: {os.cpu_count()} cores, {platform.machine()}).",
-        "",
-        "The suite's dynamics are not the paper's: its friction is the fraction of speed the "
-        "mountain car loses per 0.02 s step, its kernel widths apply to features scaled to "
-        "[0, 1]; compare shapes and orders of magnitude rather than exact values.",
-        "",
-        "| experiment | claim | paper | measured here |",
-        "|---|---|---|---|",
-    ]
-    for claim in report.claims:
-        lines.append(f"| {claim.experiment} | {claim.claim} | {claim.paper} | {claim.measured} |")
-    lines += ["", "## Figures", ""]
-    for path in report.files:
-        if path.suffix == ".png":
-            lines += [f"![{path.stem}]({path.name})", ""]
-    lines += [
-        "## Runs and timings",
-        "",
-        "| experiment | runs finished | runs failed | CPU min (finished runs) |",
-        "|---|---|---|---|",
-    ]
+) -> ReportContent:
+    """The content of the report, from the stored runs and the timings of every invocation."""
     finished = {
         name: [r for r in records if r.status == "finished"] for name, records in stored.items()
     }
     failed = [r for records in stored.values() for r in records if r.status == "failed"]
+    total_runs = sum(len(e) for e in built)
+    done = sum(len(v) for v in finished.values())
+    facts = [
+        ("scale", "quick (reduced)" if quick else "paper"),
+        ("runs", f"{done:,} of {total_runs:,} finished, {len(failed)} failed"),
+        ("this invocation", f"{_plural(report.sweep.executed, 'run')} executed, "
+                            f"{report.sweep.skipped:,} reused from `{report.database.name}`"),
+        ("backend", backend),
+        ("machine", f"{os.cpu_count()} cores, {platform.machine()}"),
+    ]
+    runs = []
     for experiment in built:
         measured = [r.duration_s for r in finished[experiment.name]]
-        n_failed = len(stored[experiment.name]) - len(measured)
-        lines.append(
-            f"| {experiment.name} | {len(measured)}/{len(experiment)} | {n_failed} | "
-            f"{sum(measured) / 60:.1f} |"
-        )
-    if quick:
-        workers = workers or os.cpu_count() or 1
-        estimates = estimate_paper_seconds(finished, built, workers)
+        mean = f"{sum(measured) / len(measured):.1f} s" if measured else "-"
+        runs.append((
+            experiment.name, f"{len(measured)}/{len(experiment)}",
+            len(stored[experiment.name]) - len(measured), mean,
+        ))
+    timings, ratio, cores = _timing_lines(report, stored, workers)
+    if quick and any(finished.values()):
+        estimates = estimate_paper_seconds(finished, built, cores, ratio or 1.0)
         total = sum(estimates.values()) / 60
-        parts = ", ".join(f"{name} {seconds / 60:.0f} min" for name, seconds in estimates.items())
-        lines += [
-            "",
-            f"Estimated paper scale on {workers} cores: {total:.0f} min ({parts}); "
-            "from the mean measured run times here.",
-        ]
-    if report.videos:
-        lines += ["", "## Videos", ""] + [f"- [{p.stem}](videos/{p.name})" for p in report.videos]
-    if failed:
-        lines += ["", f"## Failed runs ({len(failed)}; errors in `{report.database.name}`)", ""]
-        lines += [
-            f"- {r.experiment} seed {r.seed}: `{r.error.strip().splitlines()[-1]}`"
-            for r in failed[:20]
-        ]
-    if report.warnings:
-        lines += ["", "## Warnings", ""] + [f"- {w}" for w in report.warnings]
+        parts = ", ".join(f"{name} {seconds / 60:,.0f} min" for name, seconds in estimates.items())
+        basis = (
+            f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}"
+            if ratio is not None
+            else "each run's wall time (no CPU time was measured)"
+        )
+        timings.append(
+            f"Estimated paper scale on {cores} dedicated cores: {total:,.0f} min ({parts}); "
+            f"from the CPU time per run measured here ({basis})."
+        )
+    return ReportContent(
+        title="AIPoL (Sebag et al., ECML-PKDD 2016): the paper's claims and this reproduction",
+        facts=facts,
+        note="The suite's dynamics are not the paper's: its friction is the fraction of speed "
+        "the mountain car loses per 0.02 s step, its kernel widths apply to features scaled to "
+        "[0, 1]; compare shapes and orders of magnitude rather than exact values.",
+        claims=list(report.claims),
+        figures=[
+            (path.name, FIGURE_CAPTIONS.get(path.stem, path.stem))
+            for path in report.files
+            if path.suffix == ".png"
+        ],
+        videos=[path.relative_to(report.out).as_posix() for path in report.videos],
+        runs=runs,
+        timings=timings,
+        failed=[
+            f"{r.experiment} seed {r.seed}: {r.error.strip().splitlines()[-1]}" for r in failed[:20]
+        ],
+        warnings=list(report.warnings),
+    )
+
+
+def _timing_lines(
+    report: ReproduceReport, stored: dict[str, list[RunRecord]], workers: int | None
+) -> tuple[list[str], float | None, int]:
+    """The timing sentences, the sweep's CPU/wall ratio (None if unmeasured), its cores."""
+    sessions = _sweep_sessions(report.sessions)
+    lines = []
+    ratio = None
+    cores = max((s.get("workers") or 0 for s in sessions), default=0)
+    cores = cores or report.sweep.workers or workers or os.cpu_count() or 1
+    if sessions:
+        wall = sum(s["sweep_wall_s"] for s in sessions)
+        cpus = [s.get("sweep_cpu_s") for s in sessions]
+        executed = sum(s["executed"] for s in sessions)
+        when = sessions[0].get("started", "?")
+        cpu_text = (
+            f", {_minutes(sum(cpus))} CPU time (the process and its workers)"
+            if all(c is not None for c in cpus)
+            else " (CPU time not measured: Ray workers)"
+        )
+        lines.append(
+            f"The sweep ran {_plural(executed, 'run')} on {cores} workers in {_minutes(wall)} of "
+            f"wall time{cpu_text}, in {_plural(len(sessions), 'invocation')} from {when}."
+        )
+        records = [r for group in stored.values() for r in group]
+        # The ratio is only known when the recorded invocations ran every stored run.
+        if all(c is not None for c in cpus) and executed >= len(records):
+            run_wall = sum(r.duration_s for r in records)
+            ratio = sum(cpus) / run_wall if run_wall > 0 else None
+    else:
+        lines.append("The runs' timings were not recorded (they ran before timings.json existed).")
+    last = {}
+    for session in report.sessions:
+        for key in ("figures_wall_s", "videos_wall_s"):
+            if session.get(key) is not None:
+                last[key] = session[key]
+    if last:
+        lines.append(
+            f"Figures and tables: {_minutes(last.get('figures_wall_s'))}; videos: "
+            f"{_minutes(last.get('videos_wall_s'))} of wall time (their latest making)."
+        )
+    lines.append(f"This invocation: {_minutes(report.seconds)} of wall time.")
+    return lines, ratio, cores
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def results_markdown(content: ReportContent) -> str:
+    """The text of results.md: claims with verdicts, figures, videos, runs and timings."""
+    lines = [f"# {content.title}", ""]
+    lines.append(". ".join(f"{key.capitalize()}: {value}" for key, value in content.facts) + ".")
+    lines += ["", content.note, ""]
+    lines += ["| experiment | claim | paper | measured here | verdict |", "|---|---|---|---|---|"]
+    for claim in content.claims:
+        lines.append(
+            f"| {claim.experiment} | {_cell(claim.claim)} | {_cell(claim.paper)} | "
+            f"{_cell(claim.measured)} | **{claim.verdict}** |"
+        )
+    counts = {v: sum(c.verdict == v for c in content.claims) for v in VERDICTS}
+    lines += [
+        "",
+        "Verdicts: " + "; ".join(
+            f"**{verdict}** ({counts[verdict]}): {meaning}"
+            for verdict, meaning in VERDICT_MEANINGS.items()
+            if counts[verdict]
+        ) + ".",
+        "",
+        "## Figures",
+        "",
+    ]
+    for name, caption in content.figures:
+        lines += [f"![{Path(name).stem}]({name})", "", f"*{caption}*", ""]
+    if content.videos:
+        lines += ["## Videos", ""] + [f"- [{Path(v).stem}]({v})" for v in content.videos] + [""]
+    lines += [
+        "## Runs and timings",
+        "",
+        "| experiment | runs finished | runs failed | mean wall time per run |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {name} | {done} | {failed} | {mean} |" for name, done, failed, mean in
+              content.runs]
+    lines += [""] + content.timings
+    if content.failed:
+        lines += ["", "## Failed runs (their errors are in the database)", ""]
+        lines += [f"- `{line}`" for line in content.failed]
+    if content.warnings:
+        lines += ["", "## Warnings", ""] + [f"- {w}" for w in content.warnings]
     return "\n".join(lines) + "\n"
