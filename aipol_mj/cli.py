@@ -1,14 +1,18 @@
 """The ``aipol-mj`` command line, and the argument parsers of the scripts in agents/.
 
-    aipol-mj video DOMAIN TASK --policy random|neutral --out PATH [--seconds S] [--camera NAME]
-    aipol-mj tour [--out DIR]
+    aipol-mj --version
+    aipol-mj tasks [--json PATH]
+    aipol-mj video DOMAIN TASK [--policy random|neutral | --agent FILE] --out PATH [--seconds S]
+    aipol-mj tour [--out DIR] [--seconds S]
     aipol-mj reproduce [--quick] [--backend local|ray] [--address ADDR] [--out DIR]
     aipol-mj train DOMAIN [--model-free] [--seed S] --out PATH
     aipol-mj evaluate DOMAIN [--model-free] [--agent PATH] --runs N [--json PATH]
 
 Each subcommand is a pair of functions here: ``_add_<name>_parser`` declares it, ``_run_<name>``
-runs it. ``train`` fits one agent and writes its ``.npz`` file. ``evaluate`` without
-``--agent`` makes N runs as in the paper (N trainings, seeds S ... S + N - 1, each followed by
+runs it. ``tasks`` lists every task (the suite's, the paper's reference bicycle, dm_control's)
+with its actions, control step and episode length; ``tour`` plays a random episode of each.
+``train`` fits one agent and writes its ``.npz`` file. ``evaluate`` without ``--agent`` makes
+N runs as in the paper (N trainings, seeds S ... S + N - 1, each followed by
 one episode from the task's standard start); with ``--agent`` it plays N episodes of that one
 agent. Both print a summary table; ``--json`` writes ``{"runs": [...], "summary": {...}}``.
 The scripts of agents/ build their parsers with `experiment_parser` and run with
@@ -235,9 +239,16 @@ def _random_episode(env, seconds: float, seed: int) -> float:
 
 def _run_tour(args: argparse.Namespace) -> int:
     validate_output_folder(args.out)
+    envs = {(domain, task): load_task(domain, task, args.seed) for domain, task, _ in all_tasks()}
+    longest = max(env.control_timestep() for env in envs.values())
+    if args.seconds < longest:  # before any rendering: a video holds one control step at least
+        raise ValueError(
+            f"--seconds must be >= {longest:g} (the longest control step of the tasks), "
+            f"got {args.seconds:g}."
+        )
     summary = {}
     for domain, task, source in all_tasks():
-        env = load_task(domain, task, args.seed)
+        env = envs[domain, task]
         name = f"{domain}/{task}"
         entry: dict[str, Any] = {"source": source, **task_facts(env)}
         if (domain, task) == REFERENCE_TASK:
@@ -247,8 +258,7 @@ def _run_tour(args: argparse.Namespace) -> int:
         else:
             path = args.out / f"{domain.replace('/', '-')}-{task}-random.mp4"
             render.record_video(
-                env, render.named_policy(env, "random", args.seed), path,
-                seconds=max(args.seconds, env.control_timestep()),  # one step at least
+                env, render.named_policy(env, "random", args.seed), path, seconds=args.seconds,
                 label=render.episode_label(f"{name}, random"),
             )
             entry["video"] = str(path)

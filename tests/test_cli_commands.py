@@ -39,7 +39,10 @@ def test_tasks_lists_every_task_with_actions_step_and_episode(tmp_path, capsys):
 
 def test_tour_covers_every_task(tmp_path, capsys):
     out = tmp_path / "tour"
-    assert main(["tour", "--out", str(out), "--seconds", "0.04"]) == 0
+    assert main(["tour", "--out", str(out), "--seconds", "0.04"]) == 2  # under a pendulum step
+    assert "--seconds must be >= 0.05" in capsys.readouterr().err
+    assert not list(out.glob("*.mp4"))  # refused before any rendering
+    assert main(["tour", "--out", str(out), "--seconds", "0.05"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary) == [f"{d}/{t}" for d, t, _ in all_tasks()]
     for name, entry in summary.items():
