@@ -345,3 +345,15 @@ def test_csv_floats_are_written_with_sensible_precision(tmp_path):
     path = write_csv(tmp_path / "t.csv", [{"a": 5.3500000000000005, "b": 3, "c": None,
                                            "d": 0.1 + 0.2}])
     assert path.read_text().splitlines() == ["a,b,c,d", "5.35,3,,0.3"]
+
+
+def test_the_committed_quick_report_shows_every_file_it_refers_to():
+    quick = Path(__file__).resolve().parents[1] / "docs" / "quick"
+    parser = _References()
+    parser.feed((quick / "index.html").read_text())
+    local = [ref for ref in parser.files if "://" not in ref]
+    assert local == parser.files  # nothing fetched from elsewhere
+    for reference in local:
+        assert (quick / reference).is_file(), reference
+    assert any(ref.endswith(".mp4") for ref in local) and any(ref.endswith(".png") for ref in local)
+    assert "| verdict |" in (quick / "results.md").read_text()

@@ -255,9 +255,9 @@ def maps_figure(result: Mapping[str, Any], path: str | Path, seed: int | None = 
     u = (u - u.min()) / span if span > 0 else np.zeros_like(u)
     for axes, values, title, label in (
         (panels[0, 1], u, "(b) pseudo-value U (AIPoL)",
-         "U rescaled to [0, 1] (1: highest-ranked state)"),
+         "U, rescaled to [0, 1]"),
         (panels[0, 2], np.array(result["sarsa_value"]), "(c) SARSA's value max_a Q",
-         "max_a Q (about minus the steps to the goal)"),
+         "max_a Q (about -steps to the goal)"),
     ):
         image = axes.imshow(values, origin="lower", extent=extent, aspect="auto", cmap="viridis")
         figure.colorbar(image, ax=axes, label=label)

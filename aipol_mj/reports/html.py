@@ -53,7 +53,8 @@ dl.legend { display: grid; grid-template-columns: max-content 1fr; gap: 4px 12px
   font-size: 13px; color: var(--muted); margin: 12px 0; }
 figure { margin: 0 0 20px; background: var(--paper); border: 1px solid var(--line);
   border-radius: 8px; padding: 14px; }
-figure img { display: block; max-width: 100%; height: auto; margin: 0 auto; }
+figure img { display: block; max-width: 100%; max-height: 620px; height: auto;
+  margin: 0 auto; }
 figcaption { color: var(--muted); font-size: 13px; margin-top: 8px; }
 .videos { display: grid; grid-template-columns: repeat(auto-fill, minmax(320px, 1fr)); gap: 16px; }
 .videos figure { margin: 0; }
