@@ -18,6 +18,7 @@ reproduce`` is its command line (`aipol_mj.cli`).
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import os
 import resource
@@ -108,7 +109,10 @@ def reproduce(
     unknown = sorted(set(grids) - set(names))
     if unknown:
         raise ValueError(f"grids for experiments not chosen: {unknown}; chosen: {list(names)}.")
-    built = [ex.build(name, quick=quick, **grids.get(name, {})) for name in names]
+    built = [
+        dataclasses.replace(experiment, run=_CPU_TIMED[experiment.name])
+        for experiment in (ex.build(name, quick=quick, **grids.get(name, {})) for name in names)
+    ]
     out = prepare_output(out)
     database = default_database(out)
     session: dict[str, Any] = {
@@ -165,6 +169,40 @@ def reproduce(
             report.warnings.append(f"videos not recorded: {error}")
         write_report()
     return report
+
+
+def _cpu_timed(run, config: dict, seed: int) -> dict[str, Any]:
+    """``run(config, seed)``'s result with the CPU time it took (its worker process, every
+    thread) as ``cpu_s``: the cost of a run, whatever else loads the machine."""
+    started = time.process_time()
+    result = dict(run(config, seed))
+    result["cpu_s"] = time.process_time() - started
+    return result
+
+
+# The experiments' runs, CPU-timed; module-level, for the workers to import them by name.
+def _friction_run(config: dict, seed: int) -> dict[str, Any]:
+    return _cpu_timed(ex.friction.run, config, seed)
+
+
+def _bicycle_run(config: dict, seed: int) -> dict[str, Any]:
+    return _cpu_timed(ex.bicycle_cds.run, config, seed)
+
+
+def _maps_run(config: dict, seed: int) -> dict[str, Any]:
+    return _cpu_timed(ex.maps.run, config, seed)
+
+
+def _pendulum_run(config: dict, seed: int) -> dict[str, Any]:
+    return _cpu_timed(ex.pendulum.run, config, seed)
+
+
+_CPU_TIMED = {
+    ex.FRICTION: _friction_run,
+    ex.BICYCLE: _bicycle_run,
+    ex.MAPS: _maps_run,
+    ex.PENDULUM: _pendulum_run,
+}
 
 
 class CpuClock:

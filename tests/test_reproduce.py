@@ -208,7 +208,7 @@ def test_paper_scale_estimate_scales_balanced_bicycle_runs(tiny_run):
         built = experiments.build(experiments.BICYCLE, quick=True, **TINY[experiments.BICYCLE])
         records = experiment_records(store, built)
     record = records[0]
-    per_run = record.duration_s * (30_000 / 40 if record.result["success"] else 1.0)
+    per_run = record.result["cpu_s"] * (30_000 / 40 if record.result["success"] else 1.0)
     paper_runs = len(experiments.build(experiments.BICYCLE))
     estimate = estimate_paper_seconds({built.name: records}, [built], workers=2)
     assert estimate[built.name] == pytest.approx(per_run * paper_runs / 2)
@@ -336,6 +336,16 @@ def test_the_paper_scale_estimate_uses_cpu_time(tiny_run):
     with ResultStore(report.database) as store:
         built = experiments.build(experiments.FRICTION, quick=True, **TINY[experiments.FRICTION])
         records = experiment_records(store, built)
+    # Each run stores its own CPU time (its worker's, every thread), at most its wall time.
+    for record in records:
+        assert 0 < record.result["cpu_s"] <= record.duration_s + 0.05
+    paper_runs = len(experiments.build(experiments.FRICTION))
+    mean_cpu = sum(r.result["cpu_s"] for r in records) / len(records)
+    estimate = estimate_paper_seconds({built.name: records}, [built], workers=2)
+    assert estimate[built.name] == pytest.approx(mean_cpu * paper_runs / 2)
+    # Runs stored without their CPU time: their wall time times the sweep's CPU/wall ratio.
+    for record in records:
+        del record.result["cpu_s"]
     wall = estimate_paper_seconds({built.name: records}, [built], workers=2)
     cpu = estimate_paper_seconds({built.name: records}, [built], workers=2, cpu_per_wall=0.4)
     assert cpu[built.name] == pytest.approx(0.4 * wall[built.name])

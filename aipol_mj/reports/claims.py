@@ -249,8 +249,9 @@ def _bicycle(rows: Rows) -> list[Claim]:
                 "few, short CDs are enough (Fig. 2)" + where,
                 "20 x 5 (random), 1 x 5 (equilibrium)",
                 (
-                    f"the smallest CD budget where every run balances: {fewest['n_cds']} CDs "
-                    f"x {fewest['cd_length']} states ({fewest['cd_start']} start, "
+                    f"the smallest CD budget where every run balances: {fewest['n_cds']} "
+                    f"CD{'s' if fewest['n_cds'] != 1 else ''} x {fewest['cd_length']} states "
+                    f"({fewest['cd_start']} start, "
                     f"{runs_text(fewest['runs'])})"
                     if fewest
                     else "no CD budget of this grid balances in every run"
@@ -298,7 +299,7 @@ def _maps(rows: Rows) -> list[Claim]:
             name,
             "a typical model-free AIPoL trajectory reaches the goal (Fig. 3.d)",
             "reaches it",
-            f"{runs_text(reached, len(done))} reach it (in {steps} steps)",
+            f"it reaches the goal in {runs_text(reached, len(done))} (in {steps} steps)",
             _share(reached, len(done)),
         ),
     ]

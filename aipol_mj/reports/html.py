@@ -129,10 +129,13 @@ def report_html(content: ReportContent) -> str:
     parts += [
         '<h2 id="runs">Runs and timings</h2>',
         "<table><thead><tr><th>experiment</th><th>runs finished</th><th>runs failed</th>"
-        "<th>mean wall time per run</th></tr></thead><tbody>",
+        "<th>mean wall time per run</th><th>mean CPU time per run</th></tr></thead><tbody>",
     ]
-    for name, done, failed, mean in content.runs:
-        parts.append(f"<tr><td>{e(name)}</td><td>{done}</td><td>{failed}</td><td>{mean}</td></tr>")
+    for name, done, failed, mean, cpu in content.runs:
+        parts.append(
+            f"<tr><td>{e(name)}</td><td>{done}</td><td>{failed}</td><td>{mean}</td>"
+            f"<td>{cpu}</td></tr>"
+        )
     parts.append("</tbody></table>")
     parts.append("<ul>" + "".join(f"<li>{e(line)}</li>" for line in content.timings) + "</ul>")
     if content.failed:

@@ -93,11 +93,11 @@ def estimate_paper_seconds(
 ) -> dict[str, float]:
     """Wall seconds of each paper-scale experiment on ``workers`` dedicated cores.
 
-    The mean CPU time of a measured run (its wall time times ``cpu_per_wall``, the sweep's
-    CPU time over its runs' summed wall time: below 1 on a loaded machine) times the paper's
-    number of runs, over the workers. A bicycle run that balanced all its steps is scaled to
-    the paper's steps (its cost grows with them); one that fell would fall as early at paper
-    scale.
+    The mean CPU time of a measured run (its ``cpu_s``; for a run stored without it, its wall
+    time times ``cpu_per_wall``, the sweep's CPU time over its runs' summed wall time: below 1
+    on a loaded machine) times the paper's number of runs, over the workers. A bicycle run that
+    balanced all its steps is scaled to the paper's steps (its cost grows with them); one that
+    fell would fall as early at paper scale.
     """
     estimates = {}
     for experiment in measured:
@@ -110,7 +110,9 @@ def estimate_paper_seconds(
             scale = 1.0
             if experiment.name == experiments.BICYCLE and record.result["success"]:
                 scale = paper.grid[0]["steps"] / record.config["steps"]
-            seconds.append(record.duration_s * scale * cpu_per_wall)
+            cpu = record.result.get("cpu_s")
+            cpu = record.duration_s * cpu_per_wall if cpu is None else cpu
+            seconds.append(cpu * scale)
         estimates[experiment.name] = sum(seconds) / len(seconds) * len(paper) / workers
     return estimates
 
@@ -150,7 +152,8 @@ class ReportContent:
     claims: list[Claim]
     figures: list[tuple[str, str]]  # (file name, caption)
     videos: list[str]  # paths relative to the output folder
-    runs: list[tuple[str, str, int, str]]  # (experiment, finished/total, failed, mean run time)
+    runs: list[tuple[str, str, int, str, str]]  # (experiment, finished/total, failed, mean
+    # wall time per run, mean CPU time per run)
     timings: list[str]
     failed: list[str]
     warnings: list[str]
@@ -186,19 +189,28 @@ def report_content(
     runs = []
     for experiment in built:
         measured = [r.duration_s for r in finished[experiment.name]]
+        cpus = [r.result.get("cpu_s") for r in finished[experiment.name]]
         mean = f"{sum(measured) / len(measured):.1f} s" if measured else "-"
+        cpu = (
+            f"{sum(cpus) / len(cpus):.1f} s" if cpus and all(c is not None for c in cpus)
+            else "-"
+        )
         runs.append((
             experiment.name, f"{len(measured)}/{len(experiment)}",
-            len(stored[experiment.name]) - len(measured), mean,
+            len(stored[experiment.name]) - len(measured), mean, cpu,
         ))
     timings, ratio, cores = _timing_lines(report, stored, workers)
     if quick and any(finished.values()):
         estimates = estimate_paper_seconds(finished, built, cores, ratio or 1.0)
         total = sum(estimates.values()) / 60
         parts = ", ".join(f"{name} {seconds / 60:,.0f} min" for name, seconds in estimates.items())
+        timed = all(
+            r.result.get("cpu_s") is not None for group in finished.values() for r in group
+        )
         basis = (
-            f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}"
-            if ratio is not None
+            "each run's own CPU time" if timed
+            else f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}, the runs "
+            "having been stored without their own CPU time" if ratio is not None
             else "each run's wall time (no CPU time was measured)"
         )
         timings.append(
@@ -305,11 +317,12 @@ def results_markdown(content: ReportContent) -> str:
     lines += [
         "## Runs and timings",
         "",
-        "| experiment | runs finished | runs failed | mean wall time per run |",
-        "|---|---|---|---|",
+        "| experiment | runs finished | runs failed | mean wall time per run | "
+        "mean CPU time per run |",
+        "|---|---|---|---|---|",
     ]
-    lines += [f"| {name} | {done} | {failed} | {mean} |" for name, done, failed, mean in
-              content.runs]
+    lines += [f"| {name} | {done} | {failed} | {mean} | {cpu} |" for name, done, failed, mean, cpu
+              in content.runs]
     lines += [""] + content.timings
     if content.failed:
         lines += ["", "## Failed runs (their errors are in the database)", ""]
