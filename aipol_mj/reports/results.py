@@ -210,7 +210,8 @@ def report_content(
         basis = (
             "each run's own CPU time" if timed
             else f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}, the runs "
-            "having been stored without their own CPU time" if ratio is not None
+            "having been stored without their own CPU time: a rough figure where the machine's "
+            "load varied during the sweep" if ratio is not None
             else "each run's wall time (no CPU time was measured)"
         )
         timings.append(
