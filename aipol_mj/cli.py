@@ -375,8 +375,10 @@ def run_reproduce(
         progress=not args.no_progress,
     )
     print(report.sweep)
-    for path in report.files + report.videos:
+    for path in report.files:
         print(f"wrote {path}")
+    for path in report.videos:  # found already there when the videos were skipped
+        print(f"{'wrote' if videos else 'kept'} {path}")
     for warning in report.warnings:
         print(f"warning: {warning}")
     print(f"done in {report.seconds / 60:.1f} min; see {report.out / 'results.md'}")
