@@ -134,17 +134,19 @@ class PendulumOptimum:
     A breadth-first search over the three torques through the MJCF pendulum (batched
     ``mujoco.rollout``, the env's own integrator and control step): the states reached after
     each control step are binned on a (theta, theta_dot) grid of ``bins`` cells, one state
-    kept per cell and streak of up steps, so the frontier stays a few thousand states while
-    every kept state is one the pendulum really reaches. A branch whose state has been up
-    (|theta| < pi/4) for 3 control steps in a row has succeeded, as the task counts it; the
-    answer is the first depth where one such branch can stay up for every step to the
-    episode's end (the same search, kept inside the up set), and branches that succeeded
-    earlier and cannot stay up are failures, dropped. Pruning by cells
-    may drop the optimal branch, so the result is achievable (an upper bound on the optimum),
-    tight as the grid refines (on the standard start: 4.40 s with ``bins`` 120, 4.35 s with 240
-    and with 480).
+    kept per cell and streak of up steps (capped at 3), so the frontier stays a few thousand
+    states while every kept state is one the pendulum really reaches. The criterion is the
+    evaluation's: the run must end in a run of 3 or more up steps (|theta| < pi/4), however it
+    began. So the answer is the first depth where a branch completes 3 up steps in a row and
+    can then stay up for every step to the episode's end (the same search, kept inside the
+    up set); a branch that is up 3 steps and cannot stay up is not dropped, since it may fall,
+    swing round and come up again (a fast start that is up at once). Only the branches that
+    just completed 3 up steps are checked: a longer up run stays up to the end only if its
+    third step can. Pruning by cells may drop the optimal branch, so the result is achievable
+    (an upper bound on the optimum), tight as the grid refines (on the standard start: 4.40 s
+    with ``bins`` 120, 4.35 s with 240 and with 480).
 
-    ``time_to_up`` counts from the first state of the successful up run, as
+    ``time_to_up`` counts from the first state of the up run that lasts, as
     ``aipol_mj.experiments.evaluation`` does for the agent.
     """
 
@@ -198,28 +200,27 @@ class PendulumOptimum:
         return True
 
     def time_to_up(self, seed: int = 0) -> float:
-        """Seconds from the start (seeded by ``seed``) to the first state of the first up run
-        of 3 control steps (the task's success), that run lasting to the episode's end; inf
-        if no action sequence does it (e.g. a start too fast to brake before the top)."""
+        """Seconds from the start (seeded by ``seed``) to the first state of the earliest up
+        run of 3 control steps that can last to the episode's end; inf if no action sequence
+        ends the episode up."""
         seed_task(self.env, seed)
         self.env.reset()
         data = self.env.physics.data
         frontier = np.array([[data.time, data.qpos[0], data.qvel[0]]])
-        # Up states in a row; the start counts (dm_control's reset runs task.after_step).
+        # Up states in a row, capped at 3; the start counts (dm_control's reset runs
+        # task.after_step).
         streak = self._up(frontier).astype(np.int64)
         n_torques = len(self._torques)
         for depth in range(1, self.steps + 1):
             states = self._expand(frontier)
-            streak = np.where(self._up(states), np.repeat(streak, n_torques) + 1, 0)
-            # A run of 3 up steps is the task's success: it must last, or the run fails.
-            done = streak >= _UP_STEPS
-            if done.any() and self._stays_up(states[done], self.steps - depth):
+            before = np.repeat(streak, n_torques)
+            streak = np.where(self._up(states), np.minimum(before + 1, _UP_STEPS), 0)
+            # Runs that complete 3 up steps now: the task's success, if the run lasts.
+            fresh = (streak == _UP_STEPS) & (before == _UP_STEPS - 1)
+            if fresh.any() and self._stays_up(states[fresh], self.steps - depth):
                 return (depth - _UP_STEPS + 1) * self.env.control_timestep()
-            states, streak = states[~done], streak[~done]
-            keep = np.unique(self._cells(states) * _UP_STEPS + streak, return_index=True)[1]
+            keep = np.unique(self._cells(states) * (_UP_STEPS + 1) + streak, return_index=True)[1]
             frontier, streak = states[keep], streak[keep]
-            if not len(frontier):
-                break
         return float("inf")
 
 

@@ -50,7 +50,7 @@ def test_pendulum_up_time_is_the_start_of_the_successful_up_run():
     env = suite.load("pendulum", "swingup", task_kwargs={"random": 0, "start": "target"})
     record = run_episode(FixedAgent(env, 1), env, seed=0)
     # Released upright, it is up from the start and falls after a while.
-    assert record["time_to_up"] == 0.0
+    assert record["time_first_up"] == 0.0 and record["time_to_up"] is None
     assert record["stayed_up"] is False and not record["success"]
 
 

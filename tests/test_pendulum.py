@@ -100,12 +100,58 @@ def test_best_swing_up_beats_energy_pumping_and_needs_several_swings(optimum):
     assert 2.0 < best <= _pump_time_to_up(), best
 
 
-def test_best_swing_up_from_upright_is_immediate_and_a_too_fast_start_cannot_succeed(optimum):
+def _swing_and_hold(env):
+    """Energy control to the upright energy, and a push against the fall near the top."""
+    physics = env.physics
+    inertia = physics.named.model.body_inertia["pole"][1] + 1.0 * 0.5**2
+
+    def act(time_step) -> int:
+        theta, theta_dot = physics.angle(), physics.angular_velocity()
+        if np.cos(theta) > np.cos(np.pi / 5):
+            return 0 if 6 * theta + 1.5 * theta_dot > 0 else 2
+        energy = 0.5 * inertia * theta_dot**2 + _MGL * (np.cos(theta) - 1)  # 0 upright at rest
+        return (2 if theta_dot >= 0 else 0) if energy < 0 else (0 if theta_dot >= 0 else 2)
+
+    return act
+
+
+class _Scripted:
+    """A fixed controller with the agent surface `run_episode` uses."""
+
+    def __init__(self, env, controller):
+        self.env, self.actions_ = env, env.task.actions
+        self._act = controller(env)
+
+    def act_now(self) -> int:
+        return self._act(None)
+
+
+def test_a_start_up_too_fast_to_hold_succeeds_if_it_comes_back_up_and_stays():
+    # Uniform seed 1 starts up and moving at 4.4 rad/s towards the top: it is up 3 steps (the
+    # task's success) before any torque can stop it, falls, and is swung up again for good.
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": 1, "start": "uniform"})
+    record = run_episode(_Scripted(env, _swing_and_hold), env, seed=1)
+    assert record["time_first_up"] == 0.0
+    assert record["success"] and record["stayed_up"]
+    assert record["time_to_up"] == pytest.approx(23 * env.control_timestep())
+
+
+def test_a_run_that_is_up_at_the_end_for_fewer_than_3_steps_fails():
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": 1, "start": "uniform"})
+    record = run_episode(_Scripted(env, _swing_and_hold), env, seed=1, max_steps=24)
+    # Up again at observations 23 and 24 only: two up states, not the three of a success.
+    assert not record["success"] and record["time_to_up"] is None
+    assert run_episode(_Scripted(env, _swing_and_hold), env, seed=1, max_steps=25)["success"]
+
+
+def test_best_swing_up_from_upright_is_immediate_and_a_too_fast_start_can_come_back(optimum):
     search = optimum(start="target", bins=30, time_limit=1.0)
     assert search.time_to_up(0) == 0.0
-    # Uniform seed 1 starts up and moving at 4.4 rad/s towards the top: it is up 3 steps
-    # (the task's success) before any torque can stop it, then falls whatever it does.
-    assert optimum(start="uniform", bins=30, time_limit=3.0).time_to_up(1) == float("inf")
+    # Uniform seed 1 (above) cannot stay up from its start, but can come back up within 3 s,
+    # no later than the scripted controller; in 0.5 s it cannot.
+    fast = optimum(start="uniform", bins=30, time_limit=3.0).time_to_up(1)
+    assert 0.5 < fast <= 23 * 0.05, fast
+    assert optimum(start="uniform", bins=30, time_limit=0.5).time_to_up(1) == float("inf")
 
 
 def test_the_agent_reads_its_kernel_in_the_papers_units(tmp_path):

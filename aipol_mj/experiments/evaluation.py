@@ -9,9 +9,11 @@ Metrics of an episode (a JSON-ready dict):
 - ``steps``: control steps played; ``seconds``: the simulated time they span.
 - ``goal_reached``, ``steps_to_goal`` (None unless reached): the task's goal (mountain car).
 - ``failed``, ``steps_balanced``: the task's failure (the bicycle falls) and the steps before it.
-- ``time_to_up`` (s, None if never), ``stayed_up``: tasks with an up-state (pendulum): the
-  time of the first state of the first run of up steps that makes ``task.success``, and
-  whether every later state is up too.
+- ``time_to_up`` (s, None if none), ``stayed_up``, ``time_first_up``: tasks with an
+  up-state (pendulum). ``stayed_up``: the episode ends in a run of up states long enough for
+  ``task.success`` (3), however the run began (a start up but too fast to hold may fall and
+  swing up again); ``time_to_up``: the time of that run's first state; ``time_first_up``:
+  the time of the first state of the first such run, kept or not.
 - ``success``, by the task's criterion (``criterion``): ``'goal'`` the goal is reached;
   ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up.
 - ``decision_us``: median wall time of one decision of the agent, in microseconds.
@@ -119,13 +121,18 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
         "decision_us": float(np.median(decisions) * 1e6) if decisions else None,
     }
     if criterion == "swing_up":
+        record["time_first_up"] = None
         first = next((k for k, done in enumerate(successes) if done), None)
         if first is not None:
-            # Observation index of the first state of the successful up run (0: the start).
-            start = first + 2 - streaks[first]
-            record["time_to_up"] = start * dt
-            record["stayed_up"] = bool(np.all(task.up(observations[start:])))
-        record["success"] = bool(record["stayed_up"])
+            # Observation index of the first state of the first successful up run (0: the
+            # start); the streak after step k counts observations k + 1 - streak + 1 .. k + 1.
+            record["time_first_up"] = (first + 2 - streaks[first]) * dt
+        # The up run the episode ends in: the streak after the last step.
+        final = streaks[-1] if streaks else 0
+        record["stayed_up"] = bool(first is not None and final >= getattr(task, "up_steps", 1))
+        if record["stayed_up"]:
+            record["time_to_up"] = (len(observations) - final) * dt
+        record["success"] = record["stayed_up"]
     elif criterion == "goal":
         record["success"] = bool(goal_reached)
     else:

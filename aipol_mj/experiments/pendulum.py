@@ -101,7 +101,8 @@ def run(config: dict, seed: int) -> dict[str, Any]:
 
 
 def table(records: Sequence[RunRecord]) -> list[dict[str, Any]]:
-    """Per (CDs, units, C, 1/sigma^2, control): successes (up and stayed up), time to up."""
+    """Per (CDs, units, C, 1/sigma^2, control): successes (ending up and staying up), how
+    many reached the up-state at all, and its time."""
     rows = []
 
     def key(config: dict) -> tuple:
@@ -112,7 +113,9 @@ def table(records: Sequence[RunRecord]) -> list[dict[str, Any]]:
 
     for (cds, units, C, gamma, control), group in group_records(records, key):
         done = finished_results(group)
-        times = np.array([r["time_to_up"] for r in done if r["time_to_up"] is not None])
+        # Reached the up-state at all (kept or not); older records lack time_first_up.
+        first = [r.get("time_first_up", r["time_to_up"]) for r in done]
+        times = np.array([t for t in first if t is not None])
         up_times = np.array([r["time_to_up"] for r in done if r["success"]])
         counts = outcome_counts(group)
         train = np.array([r["train_seconds"] for r in done if "train_seconds" in r])

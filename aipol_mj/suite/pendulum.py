@@ -3,7 +3,9 @@
 As in Guez et al. (2014) and the AIPoL paper (Sec. 4.4): state (theta, theta_dot) with theta = 0
 upright, three actions (-u, 0, +u) with u = 0.2 m g l, too weak to lift the pole directly. The
 episode is up when |theta| < pi/4 for 3 consecutive control steps (0.05 s each); it lasts 20 s
-and goes on after success (staying up is the second criterion), unless ``stop_on_success``.
+and goes on after success, unless ``stop_on_success``. A run succeeds when it ends in such an
+up run: up, and staying up to the episode's end, however it began (a start that is up but too
+fast to hold may fall, swing round and come up again).
 """
 
 from __future__ import annotations
@@ -73,7 +75,10 @@ class SwingUp(common.DiscreteActionTask):
     Observations: ``orientation`` (cos theta, sin theta), ``velocity`` (theta_dot, rad/s) and
     ``angle`` (the hinge angle, unwrapped: it counts full turns). Actions: torque -u, 0, +u.
     Reward 1 while |theta| < pi/4, else 0. ``task.success`` turns True once the pole has been up
-    for 3 consecutive control steps; ``task.steps_up`` counts the current run of up steps.
+    for ``up_steps`` (3) consecutive control steps (the paper's success, which
+    ``stop_on_success`` ends the episode on); ``task.steps_up`` counts the current run of up
+    steps, the start included, so a run ending with ``steps_up >= up_steps`` ended up and
+    stayed there (the evaluation's criterion).
     Starts: ``'default'`` hanging at rest; ``'target'`` upright at rest plus a seeded perturbation
     of 1e-3 rad; ``'uniform'`` theta ~ U[-pi, pi), theta_dot ~ U[-10, 10].
     """
@@ -94,6 +99,7 @@ class SwingUp(common.DiscreteActionTask):
     OBSERVATION_SYMMETRY = {"orientation": [1.0, -1.0], "velocity": [-1.0], "angle": [-1.0]}
     ANGLE_KEYS = ("orientation",)  # (cos theta, sin theta): the paper's theta
     ACTION_NAMES = ("negative", "neutral", "positive")
+    up_steps = _UP_STEPS
 
     def __init__(self, start: str = "default", stop_on_success: bool = False, random=None):
         super().__init__(actions=[[-1.0], [0.0], [1.0]], start=start, random=random)
@@ -120,7 +126,7 @@ class SwingUp(common.DiscreteActionTask):
 
     def after_step(self, physics: Physics) -> None:
         self.steps_up = self.steps_up + 1 if physics.is_up() else 0
-        self.success = self.success or self.steps_up >= _UP_STEPS
+        self.success = self.success or self.steps_up >= self.up_steps
         super().after_step(physics)
 
     def up(self, observations: np.ndarray) -> np.ndarray:
