@@ -304,7 +304,9 @@ def _key_value(text: str) -> tuple[str, Any]:
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "domain", help="mountain_car, bicycle or pendulum, or dm_control/<domain> with --task"
+        "domain",
+        help="mountain_car, bicycle, pendulum or reference/bicycle (the paper's own bicycle), "
+        "or dm_control/<domain> with --task",
     )
     parser.add_argument("--task", default=None, help="task of the domain (default: its only one)")
     parser.add_argument(
@@ -355,7 +357,11 @@ def _task_name(domain: str, task: str | None) -> str:
     """The task of ``domain``: the given one, or the suite domain's only task."""
     dm_tasks = {name: [t for d, t in suite.DM_CONTROL_TASKS if d == name]
                 for name, _ in suite.DM_CONTROL_TASKS}
-    validate_choice("domain", domain, (*suite.TASKS_BY_DOMAIN, *dm_tasks))
+    reference = {name: [t for d, t in suite.REFERENCE_TASKS if d == name]
+                 for name, _ in suite.REFERENCE_TASKS}
+    validate_choice("domain", domain, (*suite.TASKS_BY_DOMAIN, *reference, *dm_tasks))
+    if domain in reference:
+        return task if task is not None else reference[domain][0]
     if domain in dm_tasks:
         if task is None:
             raise ValueError(f"{domain} needs --task; valid: {', '.join(dm_tasks[domain])}.")

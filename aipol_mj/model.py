@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import numbers
 import os
-from typing import NamedTuple
 
 import mujoco
 import numpy as np
 from dm_control.rl import control
 from mujoco import rollout
 
+from aipol_mj.prediction import Prediction
 from aipol_mj.suite.common import SensorObservation, flatten_observation
 from aipol_mj.suite.environment import INTEGRATION_STATE, integration_state, n_sub_steps
 
@@ -60,25 +60,6 @@ def model_for(env, nthread: int | None = None):
     if callable(own):
         return own(nthread=nthread)
     return TransitionModel(env, nthread=nthread)
-
-
-class Prediction(NamedTuple):
-    """What each branch of a `TransitionModel.predict` call reaches, step by step.
-
-    Attributes:
-      observations: (B, H, obs_dim) flat observations after each control step.
-      goal_reached: (B, H) whether the branch has reached the task's goal by that step.
-      failed: (B, H) whether the branch has failed (e.g. the bicycle fell) by that step.
-    """
-
-    observations: np.ndarray
-    goal_reached: np.ndarray
-    failed: np.ndarray
-
-    @property
-    def terminated(self) -> np.ndarray:
-        """(B, H) whether the episode would have ended by that step."""
-        return self.goal_reached | self.failed
 
 
 class StateObservation:

@@ -128,3 +128,76 @@ def test_fig2_grid_covers_both_recipes_and_bicycles_and_the_control_runs():
                                                          ("reference", "default")}
     claims = claims_of(built.name, rows)
     assert any("[paper's bicycle, Table 1]" in c.claim for c in claims)
+
+
+def test_the_suite_loads_the_papers_bicycle_by_name_with_30000_step_episodes():
+    from aipol_mj import suite
+
+    assert ("reference/bicycle", "balance") in suite.REFERENCE_TASKS
+    env = suite.load("reference/bicycle", "balance", task_kwargs={"random": 3})
+    assert isinstance(env, bicycle.BicycleEnv)
+    time_step, steps = env.reset(), 0
+    while not time_step.last():
+        env.physics.set_state(np.zeros(4))  # held upright: only the time limit ends it
+        time_step = env.step(env.task.actions[4])
+        steps += 1
+    assert steps == 30_000 and time_step.discount == 1.0
+    short = suite.load("reference/bicycle", "balance", task_kwargs={"time_limit": 0.05})
+    short.reset()
+    assert [short.step([0.0, 0.0]).last() for _ in range(5)] == [False] * 4 + [True]
+    random_starts = suite.load("reference/bicycle", "balance",
+                               task_kwargs={"start": "random", "random": 0})
+    assert np.abs(random_starts.reset().observation["tilt"]) > 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(task_kwargs={"speed": 3.0}), "Unknown task_kwargs 'speed'"),
+        (dict(task_kwargs={"start": "upside_down"}), "start"),
+        (dict(task_kwargs={"time_limit": 0.0}), "time_limit"),
+        (dict(task_kwargs={"time_limit": float("nan")}), "time_limit"),
+        (dict(task_kwargs={"random": -1}), "random must be"),
+        (dict(environment_kwargs={"flat_observation": True}), "no environment_kwargs"),
+        (dict(visualize_reward=True), "visualize_reward"),
+    ],
+)
+def test_the_papers_bicycle_refuses_bad_arguments_by_name(kwargs, message):
+    from aipol_mj import suite
+
+    with pytest.raises(ValueError, match=message):
+        suite.load("reference/bicycle", "balance", **kwargs)
+    with pytest.raises(ValueError, match="valid: 'balance'|task of domain"):
+        suite.load("reference/bicycle", "climb")
+
+
+def test_a_model_free_agent_on_the_papers_bicycle_saves_and_loads_by_name(tmp_path):
+    from aipol_mj import suite
+
+    env = suite.load("reference/bicycle", "balance", task_kwargs={"random": 0})
+    config = AIPoLConfig.for_domain("reference/bicycle", model_free=True, q_transitions=20_000,
+                                    q_constraints=500, n_cds=5)
+    assert config == AIPoLConfig.for_domain("bicycle", model_free=True, q_transitions=20_000,
+                                            q_constraints=500, n_cds=5)
+    agent = AIPoL(config).fit(env, seed=0)
+    path = agent.save(tmp_path / "agent.npz")
+    loaded = AIPoL.load(path)  # no env given: the file names reference/bicycle
+    assert isinstance(loaded.env, bicycle.BicycleEnv)
+    states = np.random.default_rng(0).uniform(-0.05, 0.05, (20, 4))
+    np.testing.assert_array_equal(loaded.q_value(states), agent.q_value(states))
+
+
+def test_the_cli_evaluates_the_papers_bicycle_model_free(tmp_path, capsys):
+    import json
+
+    from aipol_mj.cli import main
+
+    out = tmp_path / "runs.json"
+    code = main(["evaluate", "reference/bicycle", "--model-free", "--runs", "1",
+                 "--max-steps", "30", "--set", "q_transitions=20000", "--set",
+                 "q_constraints=500", "--json", str(out)])
+    assert code == 0
+    assert "AIPoL on reference/bicycle/balance" in capsys.readouterr().out
+    record = json.loads(out.read_text())["runs"][0]
+    assert record["steps"] == 30 and "q_constraints_available" in record
+    assert main(["evaluate", "reference/bicycle", "--task", "climb", "--runs", "1"]) == 2

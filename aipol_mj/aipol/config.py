@@ -203,6 +203,9 @@ DEVIATIONS: dict[str, dict[str, str]] = {
     },
 }
 
+#: Suite domains that run another domain's defaults: the paper's own bicycle, the bicycle's.
+DOMAIN_ALIASES: dict[str, str] = {"reference/bicycle": "bicycle"}
+
 #: Settings outside Table 1 (the paper gives them in the text, or not at all).
 _DOMAIN_SETTINGS: dict[str, dict[str, Any]] = {
     "mountain_car": dict(lookahead=1, q_start="uniform", q_horizon=1),
@@ -363,12 +366,14 @@ class AIPoLConfig:
         """The defaults of a suite domain, with ``overrides`` applied.
 
         Args:
-          domain: 'mountain_car', 'bicycle' or 'pendulum', or 'dm_control/<domain>' for
-            dm_control's own tasks (`DM_CONTROL_DEFAULTS`, which need ``task``).
+          domain: 'mountain_car', 'bicycle' or 'pendulum', 'reference/bicycle' (the
+            bicycle's), or 'dm_control/<domain>' for dm_control's own tasks
+            (`DM_CONTROL_DEFAULTS`, which need ``task``).
           paper: Use Table 1's values verbatim, even where ``DEVIATIONS`` lists a better one.
           task: The task, for dm_control's domains (the suite's domains have one each).
           **overrides: Any field of ``AIPoLConfig``.
         """
+        domain = DOMAIN_ALIASES.get(domain, domain)
         if domain.startswith("dm_control/"):
             if (domain, task) not in DM_CONTROL_DEFAULTS:
                 valid = ", ".join(f"{d} task={t!r}" for d, t in DM_CONTROL_DEFAULTS)

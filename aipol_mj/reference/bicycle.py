@@ -38,7 +38,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from aipol_mj.model import Prediction
+from aipol_mj.prediction import Prediction
 
 DT = 0.01  # s
 _V = 10.0 / 3.6
@@ -124,6 +124,8 @@ class Balance:
 
     STARTS = {"default": "upright", "target": "upright", "random": "random"}
     ACTION_NAMES = ACTION_NAMES
+    #: Its name in ``aipol_mj.suite.load`` (an agent file names the task it was fitted on).
+    name = ("reference/bicycle", "balance")
     # Feature scaling: the lean's range to the fall; the rates, the handlebar and its rate
     # cover what the random controller visits before the fall (about 2x its 99th percentile).
     OBSERVATION_BOUNDS = {

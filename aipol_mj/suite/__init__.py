@@ -5,7 +5,10 @@
 
 Every task offers a discrete action set (``env.task.actions``), named starts
 (``task_kwargs['start']``, with ``'target'`` the goal state) and sensor-only observations, so
-that ``aipol_mj.model.TransitionModel`` predicts it exactly.
+that ``aipol_mj.model.TransitionModel`` predicts it exactly. ``load`` also builds dm_control's
+own tasks made AIPoL-ready (``'dm_control/<domain>'``, `DM_CONTROL_TASKS`) and the reference
+tasks given by their equations (``'reference/bicycle'``, the paper's own bicycle,
+`REFERENCE_TASKS`), which bring their own transition model and have no MJCF to render.
 """
 
 from __future__ import annotations
@@ -16,8 +19,9 @@ from collections.abc import Mapping
 
 from dm_control.rl import control
 
+from aipol_mj.reference import bicycle as reference_bicycle
 from aipol_mj.suite import bicycle, common, dm_control_tasks, mountain_car, pendulum
-from aipol_mj.validation import validate_bool
+from aipol_mj.validation import validate_bool, validate_choice, validate_number
 
 _DOMAINS = {"bicycle": bicycle, "mountain_car": mountain_car, "pendulum": pendulum}
 
@@ -34,6 +38,12 @@ ALL_TASKS = _tasks_by_tag(None)
 BENCHMARKING = _tasks_by_tag("benchmarking")
 #: dm_control's own tasks that ``load`` makes AIPoL-ready, as ("dm_control/<domain>", task).
 DM_CONTROL_TASKS = dm_control_tasks.TASKS
+#: The tasks given by their equations (``aipol_mj.reference``): their factories by name.
+_REFERENCE = {"reference/bicycle": {"balance": reference_bicycle.load}}
+#: Those tasks, as ("reference/<domain>", task).
+REFERENCE_TASKS = tuple(
+    (domain, task) for domain, tasks in _REFERENCE.items() for task in sorted(tasks)
+)
 TASKS_BY_DOMAIN = collections.OrderedDict(
     (domain, tuple(sorted(module.SUITE))) for domain, module in sorted(_DOMAINS.items())
 )
@@ -49,8 +59,10 @@ def load(
     """Returns the environment of ``task_name`` in ``domain_name``, as ``dm_control.suite.load``.
 
     Args:
-      domain_name: One of ``TASKS_BY_DOMAIN``, or ``'dm_control/<domain>'`` for dm_control's
-        own task (`DM_CONTROL_TASKS`, made AIPoL-ready by `dm_control_tasks.AIPoLTask`).
+      domain_name: One of ``TASKS_BY_DOMAIN``, ``'dm_control/<domain>'`` for dm_control's
+        own task (`DM_CONTROL_TASKS`, made AIPoL-ready by `dm_control_tasks.AIPoLTask`), or
+        ``'reference/bicycle'`` for the paper's own bicycle (`REFERENCE_TASKS`; a dm_env
+        environment, episodes of 30,000 steps by default, as the MuJoCo bicycle's).
       task_name: A task of that domain.
       task_kwargs: Keyword arguments of the task factory (``random`` seeds the task,
         ``start`` names the start distribution, and domain-specific ones such as ``friction``).
@@ -68,8 +80,10 @@ def load(
         env.task.inner.visualize_reward = visualize_reward
         return env
     dm_domains = tuple(dict.fromkeys(domain for domain, _ in DM_CONTROL_TASKS))
-    common.validate_choice("domain", domain_name, tuple(TASKS_BY_DOMAIN) + dm_domains)
-    tasks = _DOMAINS[domain_name].SUITE
+    common.validate_choice(
+        "domain", domain_name, tuple(TASKS_BY_DOMAIN) + dm_domains + tuple(_REFERENCE)
+    )
+    tasks = _REFERENCE[domain_name] if domain_name in _REFERENCE else _DOMAINS[domain_name].SUITE
     common.validate_choice(f"task of domain {domain_name!r}", task_name, tuple(sorted(tasks)))
     factory = tasks[task_name]
     if task_kwargs is not None and not isinstance(task_kwargs, Mapping):
@@ -82,8 +96,29 @@ def load(
             f"Unknown task_kwargs {', '.join(unknown)} for {domain_name}/{task_name}; "
             f"valid: {', '.join(map(repr, sorted(accepted)))}."
         )
+    if domain_name in _REFERENCE:
+        return _load_reference(domain_name, factory, task_kwargs, environment_kwargs,
+                               visualize_reward)
     if environment_kwargs is not None:
         task_kwargs["environment_kwargs"] = environment_kwargs
     env = factory(**task_kwargs)
     env.task.visualize_reward = visualize_reward
     return env
+
+
+def _load_reference(domain_name, factory, task_kwargs, environment_kwargs, visualize_reward):
+    """A reference task's env, its arguments checked as a suite task's are."""
+    if environment_kwargs is not None or visualize_reward:
+        raise ValueError(
+            f"{domain_name} is given by its equations, not dm_control's Environment: it takes "
+            "no environment_kwargs and has no bodies to colour (visualize_reward)."
+        )
+    if "time_limit" in task_kwargs:
+        task_kwargs["time_limit"] = validate_number(
+            "time_limit", task_kwargs["time_limit"], reference_bicycle.DT, allow_inf=False,
+            unit="s (one control step at least)",
+        )
+    if "start" in task_kwargs:
+        validate_choice("start", task_kwargs["start"], tuple(reference_bicycle.Balance.STARTS))
+    task_kwargs["random"] = common.validate_random(task_kwargs.get("random"))
+    return factory(**task_kwargs)
