@@ -20,7 +20,8 @@ from the task's standard start; N runs are N trainings. Figures:
   achievable from the same start (`PendulumOptimum`, an exact search over the three
   torques); the control (the same planner on a constant U); and the task's other starts
   (upright, 10 runs; uniform, 20 runs, counted also over the starts from which some action
-  sequence can succeed: a uniform start too fast to brake before the top cannot).
+  sequence can end the episode up: a start up but too fast to hold falls, swings round and
+  comes up again, so within 20 s every start measured can).
 - Bicycle, on the suite's MuJoCo bicycle and on the paper's own (``aipol_mj.reference``): the
   defaults (100 runs of 30,000 steps; target >= 95) beside the same planner with a constant U
   (the control; target <= 5), Table 1 as printed (20 CDs x 5 from random starts, and 1 CD x 5

@@ -7,7 +7,15 @@ import pytest
 
 from aipol_mj.aipol.counterdemo import CounterDemonstration
 from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.pseudo_q import Triplets, action_features, q_constraints, q_rows, triplets
+from aipol_mj.aipol.pseudo_q import (
+    Triplets,
+    action_features,
+    mirror_constraints,
+    mirrored_actions,
+    q_constraints,
+    q_rows,
+    triplets,
+)
 
 _FEATURES = StateFeatures(np.array([0, 1]), np.zeros(2), np.ones(2))
 
@@ -114,3 +122,25 @@ def test_traces_with_a_neutral_tail_pair_each_decision_with_the_state_after_it()
         assert np.array_equal(traces.observations[0], first.observations[0])
         assert np.array_equal(traces.next_observations[1], first.observations[10])
         assert traces.actions[1] == first.actions[5]
+
+
+_BICYCLE_ACTIONS = np.array([[-2.0, 0.0], [2.0, 0.0], [0.0, -0.02], [0.0, 0.02], [0.0, 0.0]])
+
+
+def test_the_mirror_of_a_steer_or_a_lean_is_the_same_to_the_other_side():
+    assert mirrored_actions(_BICYCLE_ACTIONS).tolist() == [1, 0, 3, 2, 4]
+    with pytest.raises(ValueError, match="no mirror image"):
+        mirrored_actions(np.array([[0.0], [1.0]]))  # a one-sided set
+
+
+def test_mirrored_constraints_mirror_the_state_and_the_action_together():
+    traces = _random_traces(300)
+    constraints = q_constraints(traces, _value, _FEATURES, 0.1, 50, np.random.default_rng(0))
+    actions = np.array([[-1.0], [0.0], [1.0]])
+    both = mirror_constraints(constraints, np.array([1.0, -1.0]), actions)
+    n = len(constraints.observations)
+    assert len(both.pairs) == 100 and both.available == constraints.available
+    np.testing.assert_array_equal(both.pairs[50:], constraints.pairs + n)
+    np.testing.assert_array_equal(both.observations[n:, 1], -constraints.observations[:, 1])
+    np.testing.assert_array_equal(both.observations[n:, 0], constraints.observations[:, 0])
+    assert both.actions[n:].tolist() == (2 - constraints.actions).tolist()

@@ -201,3 +201,15 @@ def test_the_cli_evaluates_the_papers_bicycle_model_free(tmp_path, capsys):
     record = json.loads(out.read_text())["runs"][0]
     assert record["steps"] == 30 and "q_constraints_available" in record
     assert main(["evaluate", "reference/bicycle", "--task", "climb", "--runs", "1"]) == 2
+
+
+def test_q_mirror_fits_q_on_each_constraint_and_its_mirror_image():
+    from aipol_mj import suite
+
+    env = suite.load("reference/bicycle", "balance", task_kwargs={"random": 0})
+    config = AIPoLConfig.for_domain("reference/bicycle", model_free=True, q_transitions=20_000,
+                                    q_constraints=400, n_cds=5, q_mirror=True)
+    agent = AIPoL(config).fit(env, seed=0)
+    assert agent.q_.n_pairs_ == 800
+    with pytest.raises(ValueError, match="q_mirror must be True or False"):
+        AIPoLConfig.for_domain("bicycle", q_mirror="yes")

@@ -49,7 +49,13 @@ from aipol_mj.aipol.counterdemo import (
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.aipol.policies import QGreedyPolicy, ValueGreedyPolicy, noise_draws
-from aipol_mj.aipol.pseudo_q import action_features, q_constraints, q_rows, triplets
+from aipol_mj.aipol.pseudo_q import (
+    action_features,
+    mirror_constraints,
+    q_constraints,
+    q_rows,
+    triplets,
+)
 from aipol_mj.aipol.traces import random_trajectories
 from aipol_mj.model import TransitionModel, model_for
 from aipol_mj.ranking import KernelScorer, RankSVM
@@ -178,6 +184,9 @@ class AIPoL:
                 f"No Q constraint passed Eq. 12-13 among {len(traces.actions)} traces; raise "
                 f"eta (now {cfg.eta}) or q_transitions (now {cfg.q_transitions})."
             )
+        if cfg.q_mirror:
+            signs = observation_symmetry(env.task)
+            constraints = mirror_constraints(constraints, signs, self.actions_)
         self.q_constraints_available_ = constraints.available
         if constraints.available < cfg.q_constraints:
             warnings.warn(

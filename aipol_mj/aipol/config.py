@@ -163,9 +163,15 @@ DEVIATIONS: dict[str, dict[str, str]] = {
     # stop before it has been up 3 steps, so it succeeds and falls whatever it does).
     "pendulum": {
         "tail": (
-            "10 instead of Eq. 5-6's none: every look-ahead branch coasts 10 neutral steps "
-            "(0.5 s) before U is read, so a branch that passes the top too fast scores where it "
-            "falls. Without it (C 2e-3, 1/sigma^2 6, the former default, 1 neutral CD) the "
+            "20 instead of Eq. 5-6's none: every look-ahead branch coasts 20 neutral steps "
+            "(1 s) before U is read, so a branch that passes the top too fast scores where it "
+            "falls. Uniform starts, counted as ending up and staying up (docs/claims.md): tail "
+            "10 succeeded 18/20 (seeds 0-19; the two failures start at 9.5 rad/s and do not "
+            "brake in time), tail 20 20/20, confirmed 99/100 on seeds 1000-1099 (control 0/20); "
+            "the standard start 10/10 at a median 4.80 s (best achievable 4.35 s), its control "
+            "(constant U) 0/10. "
+            "Earlier figures, with tail 10 and the former criterion: without a tail (C 2e-3, "
+            "1/sigma^2 6, the former default, 1 neutral CD) the "
             "standard start succeeds 10/10 but U grows with the speed beyond the CD's, and from "
             "uniform starts the pole spins for many turns: 4/10 succeed (tail 5: 5/10, 10: "
             "8/10, 20: 7/10; 8 of those 10 starts admit a success). With the tail, Fig. 4's "
@@ -222,7 +228,7 @@ _OVERRIDES: dict[str, dict[str, Any]] = {
         tail_top=1, q_transitions=100_000,
     ),
     "pendulum": dict(
-        n_cds=5, cd_length=200, cd_controller="random", u_C=0.1, u_gamma=4.0, lookahead=2, tail=10
+        n_cds=5, cd_length=200, cd_controller="random", u_C=0.1, u_gamma=4.0, lookahead=2, tail=20
     ),
 }
 
@@ -303,6 +309,9 @@ class AIPoLConfig:
     """Length of each random-controller episode collecting those transitions."""
     q_start: str = "uniform"
     """Start of the random-controller episodes: a name of ``task.STARTS``."""
+    q_mirror: bool = False
+    """Add every constraint of Q mirrored, state and action together (the task's state
+    symmetry, each action negated): 2 x q_constraints in all, as ``cd_mirror`` for U."""
 
     def __post_init__(self) -> None:
         for name in ("n_cds", "lookahead", "hold", "q_constraints", "q_horizon", "q_transitions"):
@@ -352,7 +361,7 @@ class AIPoLConfig:
                     f"{name} must be one of {', '.join(map(repr, valid))}, "
                     f"got {getattr(self, name)!r}."
                 )
-        for name in ("model_free", "cd_mirror"):
+        for name in ("model_free", "cd_mirror", "q_mirror"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}.")
         for name in ("cd_start", "q_start"):

@@ -68,6 +68,25 @@ def triplets(
     return Triplets(*(np.concatenate(part) for part in parts))
 
 
+def mirrored_actions(actions: np.ndarray) -> np.ndarray:
+    """For each action index, the index of its mirror image: the action negated.
+
+    A mirror of the state (``task.observation_symmetry()``: the bicycle's left-right one, the
+    pendulum's about the vertical) turns each actuator the other way, so the mirror of a
+    steer to the left is the same steer to the right. A ValueError if an action's negation
+    is not in the set.
+    """
+    actions = np.asarray(actions, dtype=float)
+    close = np.all(np.isclose(actions[:, None, :], -actions[None, :, :]), axis=-1)
+    missing = np.flatnonzero(~close.any(axis=1))
+    if len(missing):
+        raise ValueError(
+            f"Actions {actions[missing].tolist()} have no mirror image (their negation) in the "
+            "action set; q_mirror needs a set closed under negation."
+        )
+    return close.argmax(axis=1).astype(np.intp)
+
+
 class QConstraints(NamedTuple):
     """The learning-to-rank problem of Q (Pb. 9).
 
@@ -145,6 +164,24 @@ def _spread_sample(
     # Weighted sampling without replacement (Efraimidis & Spirakis, 2006): the largest keys.
     keys = np.log(rng.random(len(pairs))) / weight
     return np.sort(np.argpartition(-keys, count - 1)[:count])
+
+
+def mirror_constraints(
+    constraints: QConstraints, signs: np.ndarray, actions: np.ndarray
+) -> QConstraints:
+    """The constraints and their mirror images together: each (s_i, a_i) > (s_j, a_j) also as
+    (M s_i, a~_i) > (M s_j, a~_j), M the state symmetry ``signs`` (on flat observations) and
+    a~ the mirrored action (`mirrored_actions`), so that Q's problem is exactly symmetric,
+    state and action mirrored together. ``available`` counts the unmirrored ones."""
+    signs = np.asarray(signs, dtype=float)
+    mirror = mirrored_actions(actions)
+    n = len(constraints.observations)
+    return QConstraints(
+        np.concatenate([constraints.observations, constraints.observations * signs]),
+        np.concatenate([constraints.actions, mirror[constraints.actions]]),
+        np.concatenate([constraints.pairs, constraints.pairs + n]),
+        constraints.available,
+    )
 
 
 def action_features(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:

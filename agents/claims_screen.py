@@ -1,0 +1,171 @@
+"""Screens and confirms the recipes of issue 17 (pendulum from every start, model-free bicycle).
+
+    python agents/claims_screen.py pendulum --variants defaults tail_20 --seeds 0-19
+    python agents/claims_screen.py bicycle --variants free free_q_gamma_10 --seeds 0-9 \
+        --models reference --steps 3000
+    python agents/claims_screen.py table [--record PATH]
+
+Each (variant, bicycle or start, steps, control, seed) is one run: a training with that seed
+and one episode; the record, one JSON object a line, is appended to ``--record`` (default
+``runs/research/claims.jsonl``) as soon as the run ends, and a run already in it is skipped,
+so a stopped screen resumes where it was. Every model-based variant also runs its control, the
+same planner on a constant U (``--no-control`` skips it). ``docs/claims.md`` keeps the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from aipol_mj import suite
+from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.experiments import bicycle_cds
+from aipol_mj.experiments.evaluation import fit_and_evaluate
+
+#: Pendulum variants: overrides of AIPoLConfig.for_domain('pendulum').
+PENDULUM: dict[str, dict] = {
+    "defaults": {},
+    "tail_20": dict(tail=20),
+    "tail_30": dict(tail=30),
+    "lookahead_3": dict(lookahead=3),
+    "cds_uniform": dict(cd_start="uniform"),
+    "cds_20_uniform": dict(n_cds=20, cd_start="uniform"),
+    "u_gamma_6": dict(u_gamma=6.0),
+    "u_gamma_10": dict(u_gamma=10.0),
+    "u_gamma_2_7": dict(u_gamma=2.7),
+}
+#: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle').
+BICYCLE: dict[str, dict] = {
+    "defaults": {},
+    "free": dict(model_free=True),
+    "free_q_gamma_10": dict(model_free=True, q_gamma=10.0),
+    # One change each from free_q_gamma_10.
+    "free_g10_mirror": dict(model_free=True, q_gamma=10.0, q_mirror=True),
+    "free_g10_one_random": dict(model_free=True, q_gamma=10.0, q_horizon=1, tail=11),
+    "free_g10_from_upright": dict(model_free=True, q_gamma=10.0, q_start="target"),
+    # From free_g10_one_random: a quadratic Q (few parameters against the traces' noise).
+    "free_one_random_quadratic": dict(model_free=True, q_features="quadratic", q_horizon=1,
+                                      tail=11),
+    "free_one_random_quadratic_mirror": dict(model_free=True, q_features="quadratic",
+                                             q_horizon=1, tail=11, q_mirror=True),
+    # Ablations of the one above, and its form with the defaults' tail of 10 (the tail is
+    # shared with the model-based planner): one random action then 10 neutral.
+    "free_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_mirror=True),
+    "free_qh1_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_horizon=1,
+                                      q_mirror=True),
+}
+
+
+def _seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        out += list(range(int(low), int(high or low) + 1))
+    return out
+
+
+def _key(record: dict) -> tuple:
+    return tuple(record[k] for k in ("domain", "variant", "where", "budget", "control", "seed"))
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _pendulum_run(overrides: dict, start: str, seed: int, control: bool) -> dict:
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": seed, "start": start})
+    config = AIPoLConfig.for_domain("pendulum", **overrides)
+    return fit_and_evaluate(env, config, seed, control_u=control)
+
+
+def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bool) -> dict:
+    agent = AIPoLConfig.for_domain("bicycle", **overrides).to_dict()
+    job = {"steps": steps, "model": model, "control": control, "agent": agent}
+    return bicycle_cds.run(job, seed)
+
+
+def screen(args: argparse.Namespace) -> None:
+    variants = PENDULUM if args.domain == "pendulum" else BICYCLE
+    done = {_key(r) for r in _read(args.record)}
+    args.record.parent.mkdir(parents=True, exist_ok=True)
+    wheres = args.starts if args.domain == "pendulum" else args.models
+    steps = 0 if args.domain == "pendulum" else args.steps  # 0: the whole episode
+    for name in args.variants:
+        overrides = variants[name]
+        controls = [False] if overrides.get("model_free") or args.no_control else [False, True]
+        for where in wheres:
+            for control in controls:
+                for seed in _seeds(args.seeds):
+                    head = dict(domain=args.domain, variant=name, where=where, budget=steps,
+                                control=control, seed=seed)
+                    if _key(head) in done:
+                        continue
+                    started = time.perf_counter()
+                    if args.domain == "pendulum":
+                        result = _pendulum_run(overrides, where, seed, control)
+                    else:
+                        result = _bicycle_run(overrides, where, steps, seed, control)
+                    record = {**result, **head, "overrides": overrides,
+                              "wall_seconds": time.perf_counter() - started}
+                    with args.record.open("a") as stream:
+                        stream.write(json.dumps(record) + "\n")
+                    print(f"{name} {where} control={control} seed {seed}: "
+                          f"success={record['success']} ({record['wall_seconds']:.1f} s)",
+                          flush=True)
+
+
+def table(args: argparse.Namespace) -> None:
+    groups: dict[tuple, list] = defaultdict(list)
+    for record in _read(args.record):
+        groups[_key(record)[:5]].append(record)
+    print(f"{'domain':<9} {'variant':<22} {'where':<10} {'budget':>6} {'U':<9} {'seeds':<11} "
+          f"{'success':>8} {'median':>8}")
+    for (domain, variant, where, budget, control), records in sorted(groups.items()):
+        seeds = sorted(r["seed"] for r in records)
+        wins = sum(bool(r["success"]) for r in records)
+        if domain == "pendulum":
+            values = [r["time_to_up"] for r in records if r["success"]]
+        else:
+            values = [r["steps_balanced"] for r in records]
+        median = f"{np.median(values):.2f}" if values else "-"
+        print(f"{domain:<9} {variant:<22} {where:<10} {budget:>6} "
+              f"{'constant' if control else 'learned':<9} {seeds[0]}-{seeds[-1]:<8} "
+              f"{wins:>3}/{len(records):<4} {median:>8}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("domain", choices=("pendulum", "bicycle", "table"))
+    parser.add_argument("--variants", nargs="+", default=["defaults"])
+    parser.add_argument("--seeds", default="0-9", help="e.g. 0-19 or 1000-1099,5")
+    parser.add_argument("--starts", nargs="+", default=["uniform"],
+                        help="pendulum starts (default, uniform, target)")
+    parser.add_argument("--models", nargs="+", default=["reference"],
+                        choices=bicycle_cds.MODELS)
+    parser.add_argument("--steps", type=int, default=3000, help="bicycle steps to balance")
+    parser.add_argument("--no-control", action="store_true")
+    parser.add_argument("--record", type=Path, default=Path("runs/research/claims.jsonl"))
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", module="aipol_mj")
+    if args.domain == "table":
+        table(args)
+        return 0
+    known = PENDULUM if args.domain == "pendulum" else BICYCLE
+    unknown = [v for v in args.variants if v not in known]
+    if unknown:
+        parser.error(f"unknown variants {unknown}; known: {', '.join(known)}")
+    screen(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
