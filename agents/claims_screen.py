@@ -57,6 +57,19 @@ BICYCLE: dict[str, dict] = {
                                              q_horizon=1, tail=11, q_mirror=True),
     # Ablations of the one above, and its form with the defaults' tail of 10 (the tail is
     # shared with the model-based planner): one random action then 10 neutral.
+    # One change each from free_one_random_quadratic_mirror.
+    "free_orqm_constraints_20000": dict(model_free=True, q_features="quadratic", q_horizon=1,
+                                        tail=11, q_mirror=True, q_constraints=20_000),
+    "free_orqm_eta_5": dict(model_free=True, q_features="quadratic", q_horizon=1, tail=11,
+                            q_mirror=True, eta=0.05),
+    "free_orqm_transitions_300000": dict(model_free=True, q_features="quadratic", q_horizon=1,
+                                         tail=11, q_mirror=True, q_transitions=300_000),
+    "free_orqm_eta_0_5": dict(model_free=True, q_features="quadratic", q_horizon=1, tail=11,
+                              q_mirror=True, eta=0.005),
+    # Two changes: 20,000 constraints from 300,000 transitions.
+    "free_orqm_c20000_t300000": dict(model_free=True, q_features="quadratic", q_horizon=1,
+                                     tail=11, q_mirror=True, q_constraints=20_000,
+                                     q_transitions=300_000),
     "free_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_mirror=True),
     "free_qh1_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_horizon=1,
                                       q_mirror=True),

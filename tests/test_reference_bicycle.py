@@ -213,3 +213,18 @@ def test_q_mirror_fits_q_on_each_constraint_and_its_mirror_image():
     assert agent.q_.n_pairs_ == 800
     with pytest.raises(ValueError, match="q_mirror must be True or False"):
         AIPoLConfig.for_domain("bicycle", q_mirror="yes")
+
+
+def test_q_tail_sets_the_traces_tail_apart_from_the_planners():
+    from aipol_mj import suite
+
+    env = suite.load("reference/bicycle", "balance", task_kwargs={"random": 0})
+    common = dict(model_free=True, q_transitions=12_000, q_constraints=300, n_cds=3,
+                  q_features="quadratic", q_horizon=1)
+    by_tail = AIPoL(AIPoLConfig.for_domain("bicycle", tail=11, **common)).fit(env, seed=1)
+    by_q_tail = AIPoL(AIPoLConfig.for_domain("bicycle", q_tail=11, **common)).fit(env, seed=1)
+    assert by_q_tail.config.tail == 10 and by_q_tail.config.q_trace_tail == 11
+    states = np.random.default_rng(0).uniform(-0.05, 0.05, (20, 4))
+    np.testing.assert_array_equal(by_tail.q_value(states), by_q_tail.q_value(states))
+    with pytest.raises(ValueError, match="q_tail must be an integer >= 0"):
+        AIPoLConfig.for_domain("bicycle", q_tail=-1)

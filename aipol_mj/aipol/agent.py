@@ -167,14 +167,15 @@ class AIPoL:
             model = None
         # With a tail, each trace is q_horizon random actions then the tail's neutral ones,
         # and Eq. 13 reads U at its end.
-        period = cfg.q_horizon + cfg.tail
+        tail = cfg.q_trace_tail
+        period = cfg.q_horizon + tail
         episodes = random_trajectories(
             env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, trace_seed, model,
-            decide=cfg.q_horizon, coast=cfg.tail,
+            decide=cfg.q_horizon, coast=tail,
         )
         if model is not None:
             model.close()
-        traces = triplets(episodes, period, env.task, stride=period if cfg.tail else 1)
+        traces = triplets(episodes, period, env.task, stride=period if tail else 1)
         u = self._u_value()
         constraints = q_constraints(
             traces, u, self.features_, cfg.eta, cfg.q_constraints, np.random.default_rng(q_seed)

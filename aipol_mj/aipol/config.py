@@ -309,6 +309,9 @@ class AIPoLConfig:
     """Length of each random-controller episode collecting those transitions."""
     q_start: str = "uniform"
     """Start of the random-controller episodes: a name of ``task.STARTS``."""
+    q_tail: int | None = None
+    """Neutral steps after the q_horizon random actions of each trace, before U is read
+    (None: ``tail``, the planner's); the model-free counterpart of the tail."""
     q_mirror: bool = False
     """Add every constraint of Q mirrored, state and action together (the task's state
     symmetry, each action negated): 2 x q_constraints in all, as ``cd_mirror`` for U."""
@@ -319,8 +322,10 @@ class AIPoLConfig:
         _check_int("cd_length", self.cd_length, low=2, why="a CD ranks at least two states")
         for name in ("noise_samples", "tail", "tail_top"):
             _check_int(name, getattr(self, name), low=0)
+        if self.q_tail is not None:
+            _check_int("q_tail", self.q_tail, low=0, why="or None, the planner's tail")
         _check_int("q_episode_length", self.q_episode_length,
-                   low=self.q_horizon + (self.tail if self.model_free else 0) + 1,
+                   low=self.q_horizon + (self.q_trace_tail if self.model_free else 0) + 1,
                    why="an episode must hold one triplet")
         if self.lookahead > 4:
             raise ValueError(
@@ -367,6 +372,11 @@ class AIPoLConfig:
         for name in ("cd_start", "q_start"):
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"{name} must be a start name (str), got {getattr(self, name)!r}.")
+
+    @property
+    def q_trace_tail(self) -> int:
+        """The neutral steps of Q's traces: ``q_tail``, or ``tail`` when it is None."""
+        return self.tail if self.q_tail is None else self.q_tail
 
     @classmethod
     def for_domain(
