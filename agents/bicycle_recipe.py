@@ -32,6 +32,9 @@ BASE = dict(
     u_features="quadratic", cd_mirror=True, lookahead=1, tail=10, tail_top=0,
 )
 _TOP_1 = dict(lookahead=2, tail_top=1)
+#: Q as on main before docs/claims.md: Sec. 4.3's two random actions, Gaussian, 5,000.
+_SEC_4_3_Q = dict(q_horizon=2, q_tail=None, q_features="rbf", q_mirror=False,
+                  q_constraints=5000)
 RECIPES: dict[str, dict] = {
     "defaults": dict(defaults=True),  # AIPoLConfig.for_domain("bicycle")
     "defaults_tail_6": dict(defaults=True, tail=6),
@@ -59,13 +62,17 @@ RECIPES: dict[str, dict] = {
     "top_1_paper_cds": dict(_TOP_1, n_cds=20, cd_length=5, cd_start="random"),
     "top_1_no_mirror": dict(_TOP_1, cd_mirror=False),
     "top_1_rbf_100": dict(_TOP_1, u_features="rbf", u_gamma=100.0),
-    # Model-free (pi_Q, Sec. 4.3's two-step form, with the defaults' U); no control run: a
-    # constant Q is one fixed action.
-    "model_free": dict(defaults=True, model_free=True),
-    "model_free_q_gamma_10": dict(defaults=True, model_free=True, q_gamma=10.0),
-    "model_free_quadratic_q": dict(defaults=True, model_free=True, q_features="quadratic"),
+    # Model-free (pi_Q, with the defaults' U); no control run: a constant Q is one fixed
+    # action. The first four keep the Q these figures were measured with (Sec. 4.3's two-step
+    # form, Gaussian kernel, 5,000 constraints); 'model_free_defaults' is today's default Q
+    # (docs/claims.md, agents/claims_screen.py).
+    "model_free": dict(defaults=True, model_free=True, **_SEC_4_3_Q),
+    "model_free_q_gamma_10": dict(defaults=True, model_free=True, q_gamma=10.0, **_SEC_4_3_Q),
+    "model_free_quadratic_q": dict(defaults=True, model_free=True,
+                                   **{**_SEC_4_3_Q, "q_features": "quadratic"}),
     "model_free_no_tail": dict(defaults=True, model_free=True, tail=0, tail_top=0,
-                               q_transitions=8000),
+                               q_transitions=8000, **_SEC_4_3_Q),
+    "model_free_defaults": dict(defaults=True, model_free=True),
 }
 _PLANNER = ("lookahead", "hold", "tail", "tail_top", "noise_samples")
 

@@ -41,37 +41,40 @@ PENDULUM: dict[str, dict] = {
     "u_gamma_10": dict(u_gamma=10.0),
     "u_gamma_2_7": dict(u_gamma=2.7),
 }
+#: Model-free Q as on main (ae71ec4), the base of the bicycle's screen: Sec. 4.3's two random
+#: actions then the tail's 10 neutral, Gaussian kernel, 5,000 constraints, no mirror.
+_MAIN_Q = dict(model_free=True, q_horizon=2, q_tail=None, q_features="rbf", q_mirror=False,
+               q_constraints=5000)
+_ONE_RANDOM = dict(q_horizon=1, tail=11)  # one random action, then 11 neutral
+_ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
+
 #: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle').
 BICYCLE: dict[str, dict] = {
     "defaults": {},
-    "free": dict(model_free=True),
-    "free_q_gamma_10": dict(model_free=True, q_gamma=10.0),
+    "free_defaults": dict(model_free=True),  # today's default Q (free_orqm_constraints_20000)
+    "free": dict(_MAIN_Q),
+    "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),
     # One change each from free_q_gamma_10.
-    "free_g10_mirror": dict(model_free=True, q_gamma=10.0, q_mirror=True),
-    "free_g10_one_random": dict(model_free=True, q_gamma=10.0, q_horizon=1, tail=11),
-    "free_g10_from_upright": dict(model_free=True, q_gamma=10.0, q_start="target"),
+    "free_g10_mirror": dict(_MAIN_Q, q_gamma=10.0, q_mirror=True),
+    "free_g10_one_random": dict(_MAIN_Q, q_gamma=10.0, **_ONE_RANDOM),
+    "free_g10_from_upright": dict(_MAIN_Q, q_gamma=10.0, q_start="target"),
     # From free_g10_one_random: a quadratic Q (few parameters against the traces' noise).
-    "free_one_random_quadratic": dict(model_free=True, q_features="quadratic", q_horizon=1,
-                                      tail=11),
-    "free_one_random_quadratic_mirror": dict(model_free=True, q_features="quadratic",
-                                             q_horizon=1, tail=11, q_mirror=True),
-    # Ablations of the one above, and its form with the defaults' tail of 10 (the tail is
-    # shared with the model-based planner): one random action then 10 neutral.
+    "free_one_random_quadratic": dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic"),
+    "free_one_random_quadratic_mirror": dict(_ORQM),
     # One change each from free_one_random_quadratic_mirror.
-    "free_orqm_constraints_20000": dict(model_free=True, q_features="quadratic", q_horizon=1,
-                                        tail=11, q_mirror=True, q_constraints=20_000),
-    "free_orqm_eta_5": dict(model_free=True, q_features="quadratic", q_horizon=1, tail=11,
-                            q_mirror=True, eta=0.05),
-    "free_orqm_transitions_300000": dict(model_free=True, q_features="quadratic", q_horizon=1,
-                                         tail=11, q_mirror=True, q_transitions=300_000),
-    "free_orqm_eta_0_5": dict(model_free=True, q_features="quadratic", q_horizon=1, tail=11,
-                              q_mirror=True, eta=0.005),
+    "free_orqm_constraints_20000": dict(_ORQM, q_constraints=20_000),
+    "free_orqm_eta_5": dict(_ORQM, eta=0.05),
+    "free_orqm_eta_0_5": dict(_ORQM, eta=0.005),
+    "free_orqm_transitions_300000": dict(_ORQM, q_transitions=300_000),
+    # For the MuJoCo bicycle: one random action then 10 neutral, the trace of the one-step
+    # look-ahead with a 10-step tail that balanced it best model-based (7/10, DEVIATIONS).
+    "free_orqm_c20000_q_tail_10": dict(_ORQM, q_constraints=20_000, tail=10),
     # Two changes: 20,000 constraints from 300,000 transitions.
-    "free_orqm_c20000_t300000": dict(model_free=True, q_features="quadratic", q_horizon=1,
-                                     tail=11, q_mirror=True, q_constraints=20_000,
-                                     q_transitions=300_000),
-    "free_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_mirror=True),
-    "free_qh1_quadratic_mirror": dict(model_free=True, q_features="quadratic", q_horizon=1,
+    "free_orqm_c20000_t300000": dict(_ORQM, q_constraints=20_000, q_transitions=300_000),
+    # Ablations of free_one_random_quadratic_mirror: Sec. 4.3's two random actions; one
+    # random action then the defaults' 10 neutral.
+    "free_quadratic_mirror": dict(_MAIN_Q, q_features="quadratic", q_mirror=True),
+    "free_qh1_quadratic_mirror": dict(_MAIN_Q, q_features="quadratic", q_horizon=1,
                                       q_mirror=True),
 }
 

@@ -154,7 +154,40 @@ DEVIATIONS: dict[str, dict[str, str]] = {
             "(1/sigma^2 = 1e-3) 0/10 / 0/10 (falls after 88 / 106 steps, as the random rider); "
             "1/sigma^2 = 10: 0/10 / 4/10 (307 / 406); a quadratic Q: 0/10 / 2/10 (296 / 350); "
             "no tail (8,000 transitions, Sec. 4.3's form alone): 0/10 / 0/10 (56 / 106). None "
-            "is worth a default; Q stays Table 1's."
+            "of these was worth a default; q_horizon, q_tail, q_features, q_mirror and "
+            "q_constraints below are (docs/claims.md)."
+        ),
+        "q_horizon": (
+            "1 with q_tail 11 instead of Sec. 4.3's two-step form (model-free): each trace is "
+            "one random action then 11 neutral ones, the triplet (s, a, s^(12)). The second "
+            "random action of Sec. 4.3's form is noise in the outcome of the first: checked on "
+            "the noise-free model (agents/q_label_noise.py, seeds 0-2), 85-88 % of Q's "
+            "constraints agree with the outcome of a then neutral steps, against 98-99 % with "
+            "one random action. The paper's bicycle, 10 runs x 3,000 steps (seeds 0-9), Q "
+            "quadratic and mirrored: two random actions 2/10, one then 11 neutral 8/10, one then "
+            "10 neutral 5/10."
+        ),
+        "q_tail": "11 (see q_horizon); the planner's tail stays 10.",
+        "q_features": (
+            "'quadratic' instead of the Gaussian kernel (model-free): a linear RankSVM on the "
+            "(state, action) features and their products, Q(s, a) a quadratic form as the "
+            "cost-to-go of a linear feedback; fitted in 3-7 s against 30-50 s. The paper's "
+            "bicycle, one random action then 11 neutral, seeds 0-4: Gaussian 1/sigma^2 10 3/5, "
+            "quadratic 4/5 (6/9 on seeds 0-8), quadratic mirrored 5/5 (8/10 on 0-9)."
+        ),
+        "q_mirror": (
+            "True: every constraint of Q is also added mirrored, state and action together "
+            "(steer left <-> right, lean left <-> right), as cd_mirror for U. Quadratic Q, one "
+            "random action: 6/9 without, 8/10 with (seeds 0-9); with the Gaussian Q of "
+            "1/sigma^2 10 and Sec. 4.3's traces it did not help (3/10 against 4/10)."
+        ),
+        "q_constraints": (
+            "20,000 instead of 5,000 (model-free), with the q_* values above: about half of "
+            "the 37,000-45,000 that pass Eq. 12-13 from 100,000 transitions. The paper's "
+            "bicycle, 3,000 steps, seeds 0-9: 5,000 8/10, 20,000 9/10; 300,000 transitions "
+            "(5,000 constraints) 5/10, with 20,000 constraints 9/10; eta 5 % 1/10, 0.5 % 5/10. "
+            "Confirmed, 20 runs x 30,000 steps on seeds 1000-1019: 18/20 on the paper's "
+            "bicycle (MUJOCO_FREE)."
         ),
     },
     # Pendulum figures: runs from the standard start (hanging at rest) unless said otherwise;
@@ -225,7 +258,8 @@ _OVERRIDES: dict[str, dict[str, Any]] = {
     "mountain_car": dict(q_gamma=0.03),
     "bicycle": dict(
         cd_length=1000, cd_start="target", u_features="quadratic", cd_mirror=True, tail=10,
-        tail_top=1, q_transitions=100_000,
+        tail_top=1, q_transitions=100_000, q_horizon=1, q_tail=11, q_features="quadratic",
+        q_mirror=True, q_constraints=20_000,
     ),
     "pendulum": dict(
         n_cds=5, cd_length=200, cd_controller="random", u_C=0.1, u_gamma=4.0, lookahead=2, tail=20
