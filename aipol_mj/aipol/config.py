@@ -187,7 +187,9 @@ DEVIATIONS: dict[str, dict[str, str]] = {
             "bicycle, 3,000 steps, seeds 0-9: 5,000 8/10, 20,000 9/10; 300,000 transitions "
             "(5,000 constraints) 5/10, with 20,000 constraints 9/10; eta 5 % 1/10, 0.5 % 5/10. "
             "Confirmed, 20 runs x 30,000 steps on seeds 1000-1019: 18/20 on the paper's "
-            "bicycle (MUJOCO_FREE)."
+            "bicycle; the MuJoCo bicycle 0/5 in a screen (seeds 0-4, 3,000 steps; main 0/10): "
+            "pi_Q decides one step ahead, and there even the exact model balances at most "
+            "7/10 (see tail)."
         ),
     },
     # Pendulum figures: runs from the standard start (hanging at rest) unless said otherwise;
