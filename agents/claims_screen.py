@@ -104,6 +104,13 @@ def _pendulum_run(overrides: dict, start: str, seed: int, control: bool) -> dict
 
 
 def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bool) -> dict:
+    if "@" in model:  # 'mujoco@SPEED': the MuJoCo bicycle at SPEED m/s
+        speed = float(model.split("@")[1])
+        dt = suite.load("bicycle", "balance").control_timestep()
+        env = suite.load("bicycle", "balance", task_kwargs={
+            "time_limit": (steps + 1) * dt, "random": seed, "speed": speed})
+        config = AIPoLConfig.for_domain("bicycle", **overrides)
+        return fit_and_evaluate(env, config, seed, steps, control)
     agent = AIPoLConfig.for_domain("bicycle", **overrides).to_dict()
     job = {"steps": steps, "model": model, "control": control, "agent": agent}
     return bicycle_cds.run(job, seed)
@@ -166,7 +173,7 @@ def main(argv=None) -> int:
     parser.add_argument("--starts", nargs="+", default=["uniform"],
                         help="pendulum starts (default, uniform, target)")
     parser.add_argument("--models", nargs="+", default=["reference"],
-                        choices=bicycle_cds.MODELS)
+                        help=f"bicycles: {', '.join(bicycle_cds.MODELS)}, or mujoco@SPEED (m/s)")
     parser.add_argument("--steps", type=int, default=3000, help="bicycle steps to balance")
     parser.add_argument("--no-control", action="store_true")
     parser.add_argument("--record", type=Path, default=Path("runs/research/claims.jsonl"))
