@@ -71,7 +71,8 @@ DEFAULTS: dict[str, Defaults] = {
         text=dict(lookahead=2, q_start="random", q_horizon=2, q_transitions=8000),
         package=dict(
             cd_length=1000, cd_start="target", u_features="quadratic", cd_mirror=True,
-            tail=10, tail_top=1, q_tail=10, q_transitions=100_000,
+            tail=10, tail_top=1, q_transitions=100_000, q_horizon=1, q_tail=11,
+            q_features="quadratic", q_mirror=True, q_constraints=20_000,
         ),
     ),
     "pendulum": Defaults(
@@ -82,7 +83,7 @@ DEFAULTS: dict[str, Defaults] = {
         text=dict(lookahead=1, q_start="uniform", q_horizon=1),
         package=dict(
             n_cds=5, cd_length=200, cd_controller="random", u_C=0.1, u_gamma=4.0,
-            lookahead=2, tail=10,
+            lookahead=2, tail=20,
         ),
     ),
 }
@@ -104,11 +105,15 @@ DEVIATIONS: dict[str, dict[str, str]] = {
         "cd_mirror": "True: mirrored CDs take the linear terms out of the quadratic U.",
         "tail": "10 neutral steps before U is read, against the MuJoCo bicycle's latency.",
         "tail_top": "1: only the best continuation of each first action gets the tail.",
-        "q_tail": "10 (model-free): each trace coasts as the planner's tail does.",
         "q_transitions": "100,000 instead of 8,000 (model-free): enough traces with the tail.",
+        "q_horizon": "1 (model-free): a second random action is noise in the first's outcome.",
+        "q_tail": "11 (model-free): each trace is one random action then 11 neutral ones.",
+        "q_features": "'quadratic' (model-free): Q a quadratic form, balances more, fits faster.",
+        "q_mirror": "True (model-free): Q's constraints mirrored, state and action together.",
+        "q_constraints": "20,000 instead of 5,000 (model-free): about half of those that pass.",
     },
     "pendulum": {
-        "tail": "10 instead of none: a branch that passes the top too fast scores where it falls.",
+        "tail": "20 instead of none: a branch that passes the top too fast scores where it falls.",
         "lookahead": "2 instead of Eq. 5's one step: more uniform starts succeed.",
         "n_cds": "5 random-controller CDs of 200 states instead of one neutral CD of 1,000.",
         "cd_length": "200 instead of 1,000, with n_cds 5 (see n_cds).",
@@ -128,7 +133,7 @@ def _planner_fields() -> tuple[str, ...]:
 #: The fields only pi_Q's learning reads (Alg. 2).
 Q_FIELDS = (
     "q_constraints", "q_C", "q_gamma", "q_features", "eta", "q_horizon", "q_tail",
-    "q_transitions", "q_episode_length", "q_start",
+    "q_mirror", "q_transitions", "q_episode_length", "q_start",
 )
 
 #: One constraint per field.
@@ -158,6 +163,7 @@ CONSTRAINTS = {
     "eta": Real(0.0, 1.0),
     "q_horizon": Options((1, 2), "1 or 2"),
     "q_tail": Integer(0),
+    "q_mirror": Flag(),
     "q_transitions": Integer(1),
     "q_episode_length": Integer(2, why="an episode must hold one triplet"),
     "q_start": Text("a start name"),
@@ -255,6 +261,9 @@ class AIPoLConfig:
     q_tail: int = 0
     """Neutral steps each random-controller trace coasts after its ``q_horizon`` random
     actions before Eq. 13 reads U (the model-free form of the planner's ``tail``)."""
+    q_mirror: bool = False
+    """Add every constraint of Q mirrored, state and action together (the task's state
+    symmetry, each action negated): 2 x q_constraints in all, as ``cd_mirror`` for U."""
     q_transitions: int = 3000
     """Random-controller transitions collected for the triplets (s, a, s')."""
     q_episode_length: int = 100
@@ -311,8 +320,9 @@ class AIPoLConfig:
         planner's in a model-free one) are left at their defaults; overrides are not.
 
         Args:
-          domain: 'mountain_car', 'bicycle' or 'pendulum', or 'dm_control/<domain>' for
-            dm_control's own tasks (`DM_CONTROL_DEFAULTS`, which need ``task``).
+          domain: 'mountain_car', 'bicycle' or 'pendulum', 'reference/bicycle' (the
+            bicycle's), or 'dm_control/<domain>' for dm_control's own tasks
+            (`DM_CONTROL_DEFAULTS`, which need ``task``).
           paper: Use Table 1's values verbatim, even where ``DEVIATIONS`` lists a better one.
           task: The task, for dm_control's domains (the suite's domains have one each).
           **overrides: Any field of ``AIPoLConfig``.
@@ -391,8 +401,13 @@ def _without_ignored(values: dict[str, Any], overrides: dict[str, Any]) -> dict[
             del values[name]
 
 
+#: Suite domains that run another domain's defaults: the paper's own bicycle, the bicycle's.
+DOMAIN_ALIASES: dict[str, str] = {"reference/bicycle": "bicycle"}
+
+
 def defaults_of(domain: str, task: str | None = None) -> Defaults:
     """The `Defaults` record of a suite domain or a dm_control task, or a ValueError."""
+    domain = DOMAIN_ALIASES.get(domain, domain)
     if isinstance(domain, str) and domain.startswith(PREFIX):
         key = (domain[len(PREFIX):], task)
         if key not in DM_CONTROL_DEFAULTS:

@@ -38,8 +38,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from aipol_mj.model import Prediction
-from aipol_mj.suite.bicycle import displacement_noise
+from aipol_mj.prediction import Prediction
 
 DT = 0.01  # s
 _V = 10.0 / 3.6
@@ -57,6 +56,16 @@ MAX_TILT = np.pi / 15
 _TORQUE, _DISPLACEMENT = 2.0, 0.02
 _RANDOM_BOX = np.array([0.05, 0.1, 0.05, 0.2])  # the suite's 'random' start half-widths
 _DEFAULT_TIME_LIMIT = 30_000 * DT
+_NOISE = 0.02  # m, half-width of the uniform noise on the rider's displacement d
+
+
+def displacement_noise(
+    random: np.random.RandomState, size: int | tuple[int, ...] = ()
+) -> np.ndarray:
+    """The rider's noisy displacement: uniform in +-0.02 m per step, shape (*size, 1)."""
+    size = (size,) if isinstance(size, int) else tuple(size)
+    return random.uniform(-_NOISE, _NOISE, size + (1,))
+
 
 ACTIONS = np.array(
     [[-_TORQUE, 0.0], [_TORQUE, 0.0], [0.0, -_DISPLACEMENT], [0.0, _DISPLACEMENT], [0.0, 0.0]]
@@ -125,6 +134,8 @@ class Balance:
 
     STARTS = {"default": "upright", "target": "upright", "random": "random"}
     ACTION_NAMES = ACTION_NAMES
+    #: Its name in ``aipol_mj.suite.load`` (an agent file names the task it was fitted on).
+    name = ("reference/bicycle", "balance")
     # Feature scaling: the lean's range to the fall; the rates, the handlebar and its rate
     # cover what the random controller visits before the fall (about 2x its 99th percentile).
     OBSERVATION_BOUNDS = {
@@ -152,7 +163,7 @@ class Balance:
         return self._actions
 
     def sample_noise(self, size: int | tuple[int, ...] = ()) -> np.ndarray:
-        return displacement_noise(self.random, size)  # the suite bicycle's noise
+        return displacement_noise(self.random, size)
 
     def control(self, actions: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
         """(..., 2) torque and noisy displacement d + w for actions (..., 2)."""

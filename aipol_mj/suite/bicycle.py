@@ -29,6 +29,7 @@ from dm_control.rl import control
 from dm_control.utils import containers
 from dm_env import specs
 
+from aipol_mj.reference.bicycle import displacement_noise
 from aipol_mj.suite import common
 
 SUITE = containers.TaggedTasks()
@@ -40,7 +41,6 @@ _SPEED_RANGE = (0.5, 10.0)  # m/s, what the drive and the contact model are mean
 _MAX_TILT = np.pi / 15  # rad, the fall
 _TORQUE = 2.0  # N m
 _DISPLACEMENT = 0.02  # m
-_NOISE = 0.02  # m, half-width of the uniform noise on d
 _REAR_RADIUS, _FRONT_RADIUS = 0.3, 0.35  # m
 # Half-widths of the 'random' start, a box around upright that a controller can still save.
 _RANDOM_TILT, _RANDOM_TILT_RATE = 0.05, 0.1  # rad, rad/s
@@ -67,14 +67,6 @@ _SENSORS = collections.OrderedDict(
         "rear_frame_yaxis", "rear_frame_angvel", "steer_angle", "steer_rate", "rear_hub_velocity"
     )
 )
-
-
-def displacement_noise(
-    random: np.random.RandomState, size: int | tuple[int, ...] = ()
-) -> np.ndarray:
-    """The rider's noisy displacement: uniform in +-0.02 m per step, shape (*size, 1)."""
-    size = (size,) if isinstance(size, int) else tuple(size)
-    return random.uniform(-_NOISE, _NOISE, size + (1,))
 
 
 def get_model_and_assets() -> tuple[str, dict[str, bytes]]:
