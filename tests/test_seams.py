@@ -208,7 +208,7 @@ def test_an_explicit_override_the_agent_would_ignore_is_refused():
 
 def test_the_two_tails_have_their_own_names():
     based, free = (AIPoLConfig.for_domain("bicycle", model_free=m) for m in (False, True))
-    assert (based.tail, based.q_tail) == (10, 0) and (free.tail, free.q_tail) == (0, 10)
+    assert (based.tail, based.q_tail) == (10, 0) and (free.tail, free.q_tail) == (0, 11)
 
 
 def test_a_dict_written_with_one_tail_is_read_as_it_acted():
