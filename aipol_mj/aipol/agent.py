@@ -38,7 +38,7 @@ import numpy as np
 from dm_control.rl import control
 from threadpoolctl import threadpool_limits
 
-from aipol_mj.aipol import persistence
+from aipol_mj.aipol import dissipation, persistence
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.counterdemo import (
     CounterDemonstration,
@@ -50,6 +50,7 @@ from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.aipol.policies import QGreedyPolicy, ValueGreedyPolicy, noise_draws
 from aipol_mj.aipol.pseudo_q import action_features, q_constraints, q_rows, triplets
+from aipol_mj.aipol.sampling import SamplingPolicy
 from aipol_mj.aipol.traces import random_trajectories
 from aipol_mj.model import TransitionModel, model_for
 from aipol_mj.ranking import KernelScorer, RankSVM
@@ -110,8 +111,13 @@ class AIPoL:
 
         with self._timed("counter_demonstrations"):
             self.counter_demonstrations_ = counter_demonstrations(
-                env, cfg.n_cds, cfg.cd_length, cfg.cd_start, cfg.cd_controller, seed=cd_seed
+                dissipation.cd_environment(env, cfg), cfg.n_cds, cfg.cd_length, cfg.cd_start,
+                cfg.cd_controller, seed=cd_seed,
             )
+            if cfg.cd_cut:
+                self.counter_demonstrations_ = dissipation.informative_parts(
+                    env, self.counter_demonstrations_
+                )
         with self._timed("u"):
             self._fit_u(env, u_seed)
         self.noise_ = None
@@ -210,6 +216,11 @@ class AIPoL:
 
     def _build_policy(self) -> None:
         self._u_scorer = self._u_value()
+        if self.config.u_unknown:
+            known = np.concatenate([cd.observations for cd in self.counter_demonstrations_])
+            self._u_scorer = dissipation.KnownRegionScorer(
+                self._u_scorer, self.features_(known), self.config.u_unknown
+            )
         if self.config.model_free:
             self._q_policy = QGreedyPolicy(
                 self._q_value(), self.features_, self.action_features_
@@ -232,6 +243,11 @@ class AIPoL:
                 self._model.close()
             self._model = model_for(env, nthread=1)
             cfg = self.config
+            if cfg.planner == "sampling":
+                self._planner = SamplingPolicy.from_config(
+                    self._model, self._u_scorer, self.features_, cfg
+                )
+                return self
             self._planner = ValueGreedyPolicy(
                 self._model,
                 self._u_scorer,

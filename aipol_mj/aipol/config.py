@@ -301,6 +301,40 @@ class AIPoLConfig:
     q_start: str = "uniform"
     """Start of the random-controller episodes: a name of ``task.STARTS``."""
 
+    # Energy-conserving tasks: the sampling planner and dissipative CDs (issue 16).
+    planner: str = "greedy"
+    """'greedy': `ValueGreedyPolicy` (lookahead, hold, tail); 'sampling': the receding-horizon
+    planner of ``aipol_mj.aipol.sampling`` (U read at the end of sampled held sequences)."""
+    planner_method: str = "sampling"
+    """Sampling planner: 'sampling' (predictive sampling) or 'cem' (cross-entropy method)."""
+    planner_sequences: int = 48
+    """Sampling planner: uniform random (or, 'cem', drawn) sequences per batch."""
+    planner_segments: int = 8
+    """Sampling planner: held segments per sequence."""
+    planner_segment_steps: int = 6
+    """Sampling planner: control steps each segment's action is held for."""
+    planner_replan: int = 6
+    """Sampling planner: control steps between replans."""
+    planner_mutations: int = 16
+    """Sampling planner: mutations of the warm start (the last plan, shifted) per batch."""
+    planner_iterations: int = 1
+    """Sampling planner, 'cem': batches per replan."""
+    planner_along: float = 0.0
+    """Sampling planner: weight of the mean U at the segment ends, added to U at the end."""
+    planner_seed: int = 0
+    """Sampling planner: seed of its sampler (reseeded at every episode)."""
+    cd_damping: float = 0.0
+    """Damping added to every hinge joint of a copy of the physics the CDs run in (the agent
+    plans in the true physics), so that a CD's time order follows the energy; 0: none."""
+    cd_slide_damping: float = 0.0
+    """As ``cd_damping``, for the slide joints."""
+    cd_cut: bool = False
+    """Keep each CD only up to its first state farthest from its start (in feature units):
+    in an undamped CD the later states come back towards the goal."""
+    u_unknown: float = 0.0
+    """> 0: U far from every CD state falls to U's lowest CD score, with a Gaussian weight of
+    this 1/sigma^2 on the distance to the nearest CD state (features in [0, 1]); 0: off."""
+
     def __post_init__(self) -> None:
         for name in ("n_cds", "lookahead", "hold", "q_constraints", "q_horizon", "q_transitions"):
             _check_int(name, getattr(self, name), low=1)
@@ -355,6 +389,31 @@ class AIPoLConfig:
         for name in ("cd_start", "q_start"):
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"{name} must be a start name (str), got {getattr(self, name)!r}.")
+        # Energy-conserving tasks (issue 16).
+        if self.planner not in ("greedy", "sampling"):
+            raise ValueError(f"planner must be 'greedy' or 'sampling', got {self.planner!r}.")
+        if self.planner_method not in ("sampling", "cem"):
+            raise ValueError(
+                f"planner_method must be 'sampling' or 'cem', got {self.planner_method!r}."
+            )
+        for name in ("planner_sequences", "planner_segments", "planner_segment_steps",
+                     "planner_replan", "planner_iterations"):
+            _check_int(name, getattr(self, name), low=1)
+        for name in ("planner_mutations", "planner_seed"):
+            _check_int(name, getattr(self, name), low=0)
+        if self.planner_replan > self.planner_segments * self.planner_segment_steps:
+            raise ValueError(
+                "planner_replan must be at most planner_segments * planner_segment_steps, "
+                f"got {self.planner_replan}."
+            )
+        for name in ("planner_along", "cd_damping", "cd_slide_damping", "u_unknown"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+            ):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}.")
+        if not isinstance(self.cd_cut, bool):
+            raise ValueError(f"cd_cut must be True or False, got {self.cd_cut!r}.")
 
     @classmethod
     def for_domain(

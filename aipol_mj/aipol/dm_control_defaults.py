@@ -54,3 +54,9 @@ DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
 }
+# The sparse variants: the dense variant's recipe (AIPoL ignores the reward).
+DM_CONTROL_DEFAULTS.update(
+    {(domain, f"{task}_sparse"): dict(DM_CONTROL_DEFAULTS[(domain, task)])
+     for domain, task in (("dm_control/cartpole", "balance"), ("dm_control/cartpole", "swingup"),
+                          ("dm_control/acrobot", "swingup"))}
+)

@@ -27,8 +27,10 @@ task                   target
 =====================  ===========================================================
 cartpole/balance       cart at the centre, pole upright, at rest; actions {-0.3, 0, 0.3}
 cartpole/swingup       the same
+cartpole/*_sparse      as the dense variant (balance_sparse, swingup_sparse)
 pendulum/swingup       pole upright, at rest
 acrobot/swingup        both links upright (tip at the target above), at rest
+acrobot/swingup_sparse as acrobot/swingup
 =====================  ===========================================================
 """
 
@@ -102,6 +104,14 @@ RECIPES: Mapping[tuple[str, str], Recipe] = {
         bounds=((-1.0, -1.0, -1.0, -1.0, -20.0, -20.0), (1.0, 1.0, 1.0, 1.0, 20.0, 20.0)),
         symmetry=(-1.0, -1.0, 1.0, 1.0, -1.0, -1.0),
     ),
+}
+# dm_control's sparse variants: the same physics and start, a reward of 1 only in the goal
+# region; AIPoL never reads the reward, so each takes its dense variant's recipe.
+RECIPES = {
+    **RECIPES,
+    **{(domain, f"{task}_sparse"): RECIPES[(domain, task)]
+       for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
+                            ("acrobot", "swingup"))},
 }
 TASKS: tuple[tuple[str, str], ...] = tuple((PREFIX + d, t) for d, t in RECIPES)
 

@@ -1,0 +1,159 @@
+"""Screen of AIPoL variants on the energy-conserving tasks: one JSON line per run, resumable.
+
+    python agents/energy_screen.py --variant damped_ps --seeds 0-4
+    python agents/energy_screen.py --variant damped_ps --seeds 1000-1009 --control
+    python agents/energy_screen.py --table                # summary of the record
+
+A run is one training with its own seed and one episode from the task's own start: on
+dm_control's tasks the episode return (dm_control's reward, 1,000 steps), on the mountain
+car the steps to the goal beside `CarOptimum`'s bang-bang optimum from the same start. With
+``--control`` the same planner acts on a constant U. Runs already in the record (variant,
+seed, control) are skipped, so an interrupted screen resumes where it stopped. The variants
+are ``AIPoLConfig`` overrides of the task's defaults (`VARIANTS`); the table of what was tried
+is kept in docs/energy.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from aipol_mj import suite
+from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.experiments.evaluation import constant_pseudo_value
+from aipol_mj.suite.environment import seed_task
+
+RECORD = Path("docs/energy_runs.jsonl")
+_DAMPED = dict(cd_damping=0.02, cd_slide_damping=0.2)
+_PS = dict(planner="sampling")
+_CARTPOLE = ("dm_control/cartpole", "swingup")
+
+#: name -> (domain, task, task_kwargs, AIPoLConfig overrides)
+VARIANTS: dict[str, tuple[str, str, dict, dict]] = {
+    "default": (*_CARTPOLE, {}, {}),
+    "damped_greedy": (*_CARTPOLE, {}, _DAMPED),
+    "ps_undamped": (*_CARTPOLE, {}, _PS),
+    "damped_ps": (*_CARTPOLE, {}, {**_DAMPED, **_PS}),
+}
+
+
+def add_variant(name: str, base: str, **overrides) -> None:
+    domain, task, kwargs, values = VARIANTS[base]
+    VARIANTS[name] = (domain, task, kwargs, {**values, **overrides})
+
+
+# Screens, one change at a time from damped_ps.
+add_variant("damped_ps_d05", "damped_ps", cd_damping=0.05, cd_slide_damping=0.5)
+add_variant("damped_ps_d01", "damped_ps", cd_damping=0.01, cd_slide_damping=0.1)
+add_variant("damped_ps_hinge", "damped_ps", cd_slide_damping=0.0)
+add_variant("damped_ps_cem", "damped_ps", planner_method="cem", planner_iterations=3)
+add_variant("damped_ps_along", "damped_ps", planner_along=1.0)
+add_variant("damped_ps_unknown", "damped_ps", u_unknown=30.0)
+add_variant("damped_ps_len600", "damped_ps", cd_length=600)
+add_variant("damped_ps_g10", "damped_ps", u_gamma=10.0)
+add_variant("damped_ps_g100", "damped_ps", u_gamma=100.0)
+add_variant("damped_ps_seg12", "damped_ps", planner_segments=12)
+add_variant("damped_ps_random", "damped_ps", cd_controller="random")
+add_variant("cut_ps", "ps_undamped", cd_cut=True)
+add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
+
+
+def parse_seeds(text: str) -> list[int]:
+    if "-" in text:
+        low, high = (int(x) for x in text.split("-"))
+        return list(range(low, high + 1))
+    return [int(x) for x in text.split(",")]
+
+
+def run(variant: str, seed: int, control: bool) -> dict:
+    domain, task, task_kwargs, overrides = VARIANTS[variant]
+    env = suite.load(domain, task, task_kwargs={"random": seed, **task_kwargs})
+    if domain.startswith("dm_control/"):
+        config = AIPoLConfig.for_domain(domain, task=task, **overrides)
+    else:
+        config = AIPoLConfig.for_domain(domain, **overrides)
+    started = time.perf_counter()
+    agent = AIPoL(config).fit(env, seed=seed)
+    trained = time.perf_counter()
+    if control:
+        agent.set_pseudo_value(constant_pseudo_value)
+    seed_task(env, seed)
+    time_step, total, steps, planning = env.reset(), 0.0, 0, 0.0
+    while not time_step.last():
+        clock = time.perf_counter()
+        action = agent.act_now()
+        planning += time.perf_counter() - clock
+        time_step = env.step(agent.actions_[action])
+        total += time_step.reward or 0.0
+        steps += 1
+    return {
+        "variant": variant, "seed": seed, "control": control, "return": total,
+        "steps": steps, "train_s": trained - started, "plan_ms": planning / steps * 1e3,
+        "goal": bool(getattr(env.task, "goal_reached", None) and time_step.last()
+                     and steps < env._step_limit),
+        "config": overrides, "task_kwargs": task_kwargs,
+    }
+
+
+def records(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def table(path: Path) -> None:
+    groups: dict[tuple, list[dict]] = {}
+    for r in records(path):
+        groups.setdefault((r["variant"], r["control"]), []).append(r)
+    print(f"{'variant':<24} {'ctl':>3} {'seeds':>12} {'mean':>7} {'std':>6} {'min':>6} "
+          f"{'train s':>7} {'plan ms':>7}")
+    for (variant, control), rs in sorted(groups.items()):
+        rs.sort(key=lambda r: r["seed"])
+        returns = np.array([r["return"] for r in rs])
+        seeds = [r["seed"] for r in rs]
+        span = f"{seeds[0]}-{seeds[-1]}({len(rs)})"
+        print(f"{variant:<24} {'c' if control else '':>3} {span:>12} "
+              f"{returns.mean():7.1f} {returns.std():6.1f} {returns.min():6.1f} "
+              f"{np.median([r['train_s'] for r in rs]):7.2f} "
+              f"{np.median([r['plan_ms'] for r in rs]):7.2f}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variant", nargs="+", choices=sorted(VARIANTS))
+    parser.add_argument("--seeds", default="0-4")
+    parser.add_argument("--control", action="store_true", help="constant U, same planner")
+    parser.add_argument("--both", action="store_true", help="learned U and the control")
+    parser.add_argument("--record", type=Path, default=RECORD)
+    parser.add_argument("--table", action="store_true")
+    args = parser.parse_args(argv)
+    if args.table:
+        table(args.record)
+        return 0
+    if not args.variant:
+        parser.error("--variant is required (or --table)")
+    done = {(r["variant"], r["seed"], r["control"]) for r in records(args.record)}
+    args.record.parent.mkdir(parents=True, exist_ok=True)
+    controls = (False, True) if args.both else (args.control,)
+    for variant in args.variant:
+        for control in controls:
+            for seed in parse_seeds(args.seeds):
+                if (variant, seed, control) in done:
+                    continue
+                record = run(variant, seed, control)
+                with args.record.open("a") as out:
+                    out.write(json.dumps(record) + "\n")
+                print(f"{variant} seed {seed} {'control ' if control else ''}"
+                      f"return {record['return']:.1f} steps {record['steps']} "
+                      f"train {record['train_s']:.1f}s plan {record['plan_ms']:.2f}ms",
+                      flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

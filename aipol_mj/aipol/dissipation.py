@@ -1,0 +1,155 @@
+"""Counter-demonstrations where energy is conserved: dissipative copies, informative parts.
+
+AIPoL assumes that a CD's states lose value with time (Eq. 3). Where the dynamics keep their
+energy (the frictionless car, the undamped pole) a CD left to the neutral controller comes
+back towards the goal, and its time order says little about value (the paper's Sec. 4.2 and
+5). Three remedies, each an ``AIPoLConfig`` option:
+
+- `damped_copy` (``cd_damping``, ``cd_slide_damping``): the CDs run in a copy of the physics
+  with added joint damping, so that a CD's time order follows the energy; the agent still
+  plans in the true physics.
+- `informative_part` (``cd_cut``): an undamped CD cut at its first state farthest from its
+  start, the only part of it ordered by value.
+- `KnownRegionScorer` (``u_unknown``): U falls to its lowest CD score far from every CD state,
+  so that a long planning horizon finds no reward in states no CD has shown.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+from dm_control.rl import control
+
+from aipol_mj.aipol.counterdemo import CounterDemonstration
+
+
+class _DampedEnvironment(control.Environment):
+    """A ``control.Environment`` that adds damping to some dofs after every reset.
+
+    A task may set the damping at reset (the mountain car's friction); the added damping
+    goes on top of whatever the task set.
+    """
+
+    def __init__(self, env: control.Environment, added: np.ndarray) -> None:
+        physics = env.physics.copy(share_model=False)
+        super().__init__(
+            physics,
+            env.task,
+            time_limit=env._step_limit * env.control_timestep(),
+            n_sub_steps=env._n_sub_steps,
+            legacy_step=env.physics.legacy_step,
+        )
+        self._added = np.asarray(added, dtype=float)
+        self._undamped = physics.model.dof_damping.copy()
+        self._apply()
+
+    def _apply(self) -> None:
+        model = self.physics.model
+        self._undamped = model.dof_damping.copy()
+        model.dof_damping[:] = self._undamped + self._added
+        # dm_control's legacy step uses the forces of the last mj_step1/forward.
+        self.physics.forward()
+
+    def reset(self):
+        self.physics.model.dof_damping[:] = self._undamped
+        time_step = super().reset()
+        self._apply()
+        return time_step
+
+
+def added_damping(model, hinge: float = 0.0, slide: float = 0.0) -> np.ndarray:
+    """(nv,) damping to add: ``hinge`` on every hinge joint's dof, ``slide`` on every slide's."""
+    for name, value in (("hinge", hinge), ("slide", slide)):
+        if isinstance(value, bool) or not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} damping must be a finite number >= 0, got {value!r}.")
+    added = np.zeros(model.nv)
+    types = np.asarray(model.jnt_type).ravel()
+    dofs = np.asarray(model.jnt_dofadr).ravel()
+    added[dofs[types == mujoco.mjtJoint.mjJNT_HINGE]] = hinge
+    added[dofs[types == mujoco.mjtJoint.mjJNT_SLIDE]] = slide
+    return added
+
+
+def damped_copy(
+    env: control.Environment, hinge: float = 0.0, slide: float = 0.0
+) -> control.Environment:
+    """A copy of ``env`` whose physics has ``hinge`` and ``slide`` damping added to every
+    hinge and slide joint (N m s / rad, N s / m); the task is ``env``'s own (same starts,
+    actions and generator), ``env``'s physics is left as it is."""
+    added = added_damping(env.physics.model, hinge, slide)
+    return _DampedEnvironment(env, added)
+
+
+def informative_part(
+    cd: CounterDemonstration, scale: np.ndarray | None = None, tolerance: float = 0.01
+) -> CounterDemonstration:
+    """``cd`` up to its first state within ``tolerance`` of the largest distance from its start.
+
+    Distances are Euclidean on the flat observations divided by ``scale`` (per entry; None:
+    the CD's own range). In an undamped CD only that first departure is ordered by value.
+    """
+    observations = np.asarray(cd.observations, dtype=float)
+    if scale is None:
+        scale = np.ptp(observations, axis=0)
+    scale = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    distance = np.linalg.norm((observations - observations[0]) / scale, axis=1)
+    far = int(np.argmax(distance >= (1.0 - tolerance) * distance.max()))
+    end = max(far + 1, 2)  # a CD ranks at least two states
+    states = None if cd.states is None else cd.states[:end]
+    return dataclasses.replace(
+        cd, observations=observations[:end], states=states, actions=cd.actions[: end - 1]
+    )
+
+
+class KnownRegionScorer:
+    """U where the CDs have been, falling to their lowest score away from every CD state.
+
+    U'(x) = w(x) U(x) + (1 - w(x)) U_min, w(x) = exp(-gamma min_k ||x - z_k||^2), with z_k the
+    CD states' features and U_min the lowest U among them: a state no CD has shown scores no
+    better than the worst one a CD has.
+
+    Args:
+      value: U on feature rows.
+      known: (K, dim) feature rows of the CD states.
+      gamma: 1/sigma^2 of the weight, on the features' units.
+    """
+
+    def __init__(self, value, known: np.ndarray, gamma: float) -> None:
+        self.value = value
+        self.known = np.ascontiguousarray(known, dtype=float)
+        self.gamma = float(gamma)
+        self.floor = float(np.min(value(self.known)))
+        self._norms = np.einsum("ij,ij->i", self.known, self.known)
+
+    def nearest_sq(self, rows: np.ndarray) -> np.ndarray:
+        """Squared distance of each row to its nearest CD state."""
+        rows = np.asarray(rows, dtype=float)
+        squared = self._norms[None] - 2.0 * rows @ self.known.T
+        return np.maximum(squared.min(axis=1) + np.einsum("ij,ij->i", rows, rows), 0.0)
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        weight = np.exp(-self.gamma * self.nearest_sq(rows))
+        return weight * self.value(rows) + (1.0 - weight) * self.floor
+
+
+def cd_environment(env: control.Environment, config) -> control.Environment:
+    """The env the CDs of ``config`` run in: ``env``, or its `damped_copy` with the config's
+    ``cd_damping`` and ``cd_slide_damping``."""
+    hinge = getattr(config, "cd_damping", 0.0)
+    slide = getattr(config, "cd_slide_damping", 0.0)
+    if not (hinge or slide):
+        return env
+    return damped_copy(env, hinge, slide)
+
+
+def informative_parts(
+    env: control.Environment, cds: list[CounterDemonstration]
+) -> list[CounterDemonstration]:
+    """`informative_part` of each CD, distances scaled by the task's observation bounds
+    (``task.observation_bounds()``) where it declares them."""
+    bounds = getattr(env.task, "observation_bounds", None)
+    bounds = bounds() if callable(bounds) else None
+    scale = None if bounds is None else np.asarray(bounds[1]) - np.asarray(bounds[0])
+    return [informative_part(cd, scale) for cd in cds]

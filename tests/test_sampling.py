@@ -1,0 +1,134 @@
+"""The receding-horizon sampling planner on U (aipol_mj.aipol.sampling)."""
+
+import numpy as np
+import pytest
+
+from aipol_mj import suite
+from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.sampling import SamplingPolicy
+from aipol_mj.model import TransitionModel
+
+# The car's flat observation is (position, velocity); U below reads the velocity.
+_VELOCITY = StateFeatures(np.array([1]), np.array([-1.0]), np.array([1.0]), scaled=False)
+BACKWARD, NEUTRAL, FORWARD = 0, 1, 2
+
+
+def _speed(rows):
+    return rows[:, 0]
+
+
+@pytest.fixture
+def car():
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    env.reset()
+    return env, TransitionModel(env, nthread=1)
+
+
+def _episode(env, model, policy, steps=30):
+    env.reset()
+    actions = []
+    for _ in range(steps):
+        action = policy(model.get_state())
+        actions.append(action)
+        env.step(env.task.actions[action])
+    return actions
+
+
+def test_scores_rank_the_sequence_that_ends_faster(car):
+    env, model = car
+    policy = SamplingPolicy(model, _speed, _VELOCITY, segments=2, segment_steps=3)
+    forward, backward = np.full((1, 6), FORWARD), np.full((1, 6), BACKWARD)
+    scores = policy.scores(model.get_state(), np.concatenate([backward, forward]))
+    assert scores[1] > scores[0]
+    slower = SamplingPolicy(model, lambda rows: -rows[:, 0], _VELOCITY, segments=2,
+                            segment_steps=3)
+    scores = slower.scores(model.get_state(), np.concatenate([backward, forward]))
+    assert scores[0] > scores[1]
+
+
+def test_the_plan_is_the_best_candidate(car):
+    env, model = car
+    policy = SamplingPolicy(model, _speed, _VELOCITY, sequences=30, segments=2, segment_steps=3,
+                            replan=3)
+    assert policy(model.get_state()) == FORWARD
+    assert policy.plan.tolist() == [FORWARD] * 6
+
+
+def test_same_seed_same_actions_and_a_new_episode_restarts(car):
+    env, model = car
+    def make(seed):
+        return SamplingPolicy(model, _speed, _VELOCITY, sequences=8, segments=3,
+                              segment_steps=4, replan=4, mutations=4, seed=seed)
+
+    first = make(0)
+    actions = _episode(env, model, first)
+    assert _episode(env, model, make(0)) == actions
+    # The same policy again: the reset's time 0 restarts its plan and its generator.
+    assert _episode(env, model, first) == actions
+    assert first.replans == 30 // 4 + 1
+
+
+def test_the_warm_start_shifts_the_last_plan(car):
+    env, model = car
+    policy = SamplingPolicy(model, _speed, _VELOCITY, segments=3, segment_steps=2, replan=2)
+    policy.plan = np.array([0, 1, 2, 0, 1, 2])
+    assert policy.shifted(2).tolist() == [2, 0, 1, 2, 2, 2]
+    assert policy.shifted(0).tolist() == [0, 1, 2, 0, 1, 2]
+    mutants = policy._mutants(policy.shifted(2), 20)
+    changed = (mutants != policy.shifted(2)).reshape(20, 3, 2).any(axis=2)
+    assert changed.any(axis=1).all()  # every mutant changes at least one segment
+
+
+def test_the_nominal_is_kept_when_nothing_is_better(car):
+    env, model = car
+    policy = SamplingPolicy(model, lambda rows: np.zeros(len(rows)), _VELOCITY, segments=2,
+                            segment_steps=3, replan=3)
+    assert [policy(model.get_state()) for _ in range(3)] == [NEUTRAL] * 3
+
+
+def test_cem_finds_the_best_sequence(car):
+    env, model = car
+    policy = SamplingPolicy(model, _speed, _VELOCITY, sequences=10, segments=2, segment_steps=3,
+                            replan=3, method="cem", iterations=3)
+    assert policy(model.get_state()) == FORWARD
+    assert policy.n_branches == 3 * (1 + 16 + 10)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(sequences=0), dict(segments=0), dict(replan=49), dict(method="mppi"),
+     dict(along=-1.0), dict(mutations=-1), dict(initial_action=3)],
+)
+def test_bad_arguments_raise(car, kwargs):
+    env, model = car
+    with pytest.raises(ValueError):
+        SamplingPolicy(model, _speed, _VELOCITY, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [dict(planner="mppi"), dict(planner_method="x"), dict(planner_replan=100),
+     dict(planner_sequences=0), dict(cd_damping=-1.0), dict(u_unknown=float("nan")),
+     dict(cd_cut=1)],
+)
+def test_config_checks_the_new_fields(overrides):
+    with pytest.raises(ValueError):
+        AIPoLConfig(**overrides)
+
+
+def test_the_agent_plans_by_sampling_and_keeps_it_in_its_file(tmp_path):
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    config = AIPoLConfig.for_domain(
+        "mountain_car", planner="sampling", planner_segments=4, planner_segment_steps=5,
+        planner_replan=5,
+    )
+    agent = AIPoL(config).fit(env, seed=0)
+    assert isinstance(agent._planner, SamplingPolicy)
+    time_step, steps = env.reset(), 0
+    while not time_step.last():
+        time_step = env.step(agent.policy(time_step))
+        steps += 1
+    assert steps < 1000  # the car climbs
+    loaded = AIPoL.load(agent.save(tmp_path / "car.npz"), env)
+    assert loaded.config == config and isinstance(loaded._planner, SamplingPolicy)
