@@ -29,6 +29,7 @@ from aipol_mj.experiments.evaluation import constant_pseudo_value
 from aipol_mj.suite.environment import seed_task
 
 RECORD = Path("docs/energy_runs.jsonl")
+OPTIMUM = False  # --optimum: CarOptimum's bang-bang search for every car run
 _DAMPED = dict(cd_damping=0.02, cd_slide_damping=0.2)
 _PS = dict(planner="sampling")
 _CARTPOLE = ("dm_control/cartpole", "swingup")
@@ -59,8 +60,38 @@ add_variant("damped_ps_g10", "damped_ps", u_gamma=10.0)
 add_variant("damped_ps_g100", "damped_ps", u_gamma=100.0)
 add_variant("damped_ps_seg12", "damped_ps", planner_segments=12)
 add_variant("damped_ps_random", "damped_ps", cd_controller="random")
+add_variant("damped_ps_r3", "damped_ps", planner_replan=3)
+add_variant("damped_ps_seg3", "damped_ps", planner_segments=16, planner_segment_steps=3)
+add_variant("damped_ps_seg16", "damped_ps", planner_segments=16)
+add_variant("damped_ps_9x8", "damped_ps", planner_segment_steps=9)
+add_variant("damped_ps_seg12_lean", "damped_ps_seg12", planner_sequences=32,
+            planner_mutations=8)
+add_variant("d05_seg12", "damped_ps_seg12", cd_damping=0.05, cd_slide_damping=0.5)
+add_variant("d05_seg16", "damped_ps_seg16", cd_damping=0.05, cd_slide_damping=0.5)
 add_variant("cut_ps", "ps_undamped", cd_cut=True)
 add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
+
+
+_FIVE = {"actions": [[-1.0], [-0.5], [0.0], [0.5], [1.0]]}
+VARIANTS["damped_ps_a5"] = (*_CARTPOLE, _FIVE, VARIANTS["damped_ps"][3])
+
+
+# The mountain car at friction 0 and 0.0025; slide damping 0.5 is the friction 0.01 that
+# today's recipe climbs at (set_friction: -mass log(1 - 0.01) / 0.02 s).
+for _friction, _tag in ((0.0, "car0"), (0.0025, "car25")):
+    _car = ("mountain_car", "climb", {"friction": _friction})
+    VARIANTS[f"{_tag}_greedy"] = (*_car, {})
+    VARIANTS[f"{_tag}_damped_greedy"] = (*_car, {"cd_slide_damping": 0.5})
+    VARIANTS[f"{_tag}_damped_ps"] = (*_car, {"cd_slide_damping": 0.5, **_PS})
+    VARIANTS[f"{_tag}_ps"] = (*_car, _PS)
+    VARIANTS[f"{_tag}_d025_greedy"] = (*_car, {"cd_slide_damping": 0.25})
+    VARIANTS[f"{_tag}_d1_greedy"] = (*_car, {"cd_slide_damping": 1.0})
+    VARIANTS[f"{_tag}_d035_greedy"] = (*_car, {"cd_slide_damping": 0.35})
+    VARIANTS[f"{_tag}_damped_g01_greedy"] = (*_car, {"cd_slide_damping": 0.5, "u_gamma": 0.01})
+    VARIANTS[f"{_tag}_damped_g01_ps"] = (*_car, {"cd_slide_damping": 0.5, "u_gamma": 0.01,
+                                                 **_PS})
+    VARIANTS[f"{_tag}_damped_len300_greedy"] = (*_car, {"cd_slide_damping": 0.5,
+                                                        "cd_length": 300})
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -91,13 +122,24 @@ def run(variant: str, seed: int, control: bool) -> dict:
         time_step = env.step(agent.actions_[action])
         total += time_step.reward or 0.0
         steps += 1
-    return {
+    record = {
         "variant": variant, "seed": seed, "control": control, "return": total,
         "steps": steps, "train_s": trained - started, "plan_ms": planning / steps * 1e3,
-        "goal": bool(getattr(env.task, "goal_reached", None) and time_step.last()
-                     and steps < env._step_limit),
         "config": overrides, "task_kwargs": task_kwargs,
     }
+    if domain == "mountain_car":
+        from aipol_targets import CarOptimum  # agents/, beside this script
+
+        record["goal"] = steps < env._step_limit
+        known = [
+            r["optimum"] for r in records(RECORD)
+            if "optimum" in r and r["seed"] == seed and r["task_kwargs"] == task_kwargs
+        ]
+        if known or OPTIMUM:  # the search takes minutes on a busy core
+            record["optimum"] = (
+                known[0] if known else CarOptimum(task_kwargs["friction"]).steps_from(seed)
+            )
+    return record
 
 
 def records(path: Path) -> list[dict]:
@@ -115,6 +157,8 @@ def table(path: Path) -> None:
     for (variant, control), rs in sorted(groups.items()):
         rs.sort(key=lambda r: r["seed"])
         returns = np.array([r["return"] for r in rs])
+        if rs[0]["variant"].startswith("car"):  # the car: steps to the goal
+            returns = np.array([r["steps"] for r in rs])
         seeds = [r["seed"] for r in rs]
         span = f"{seeds[0]}-{seeds[-1]}({len(rs)})"
         print(f"{variant:<24} {'c' if control else '':>3} {span:>12} "
@@ -131,7 +175,11 @@ def main(argv=None) -> int:
     parser.add_argument("--both", action="store_true", help="learned U and the control")
     parser.add_argument("--record", type=Path, default=RECORD)
     parser.add_argument("--table", action="store_true")
+    parser.add_argument("--optimum", action="store_true",
+                        help="the car's bang-bang optimum for each run (minutes each)")
     args = parser.parse_args(argv)
+    global OPTIMUM
+    OPTIMUM = args.optimum
     if args.table:
         table(args.record)
         return 0

@@ -1,5 +1,7 @@
 """The receding-horizon sampling planner on U (aipol_mj.aipol.sampling)."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -132,3 +134,24 @@ def test_the_agent_plans_by_sampling_and_keeps_it_in_its_file(tmp_path):
     assert steps < 1000  # the car climbs
     loaded = AIPoL.load(agent.save(tmp_path / "car.npz"), env)
     assert loaded.config == config and isinstance(loaded._planner, SamplingPolicy)
+
+
+@pytest.mark.skipif(not os.environ.get("AIPOL_SLOW"), reason="slow (about 30 s); AIPOL_SLOW=1")
+def test_learned_u_swings_the_cartpole_up_where_a_constant_u_does_not():
+    env = suite.load("dm_control/cartpole", "swingup", task_kwargs={"random": 0})
+    config = AIPoLConfig.for_domain(
+        "dm_control/cartpole", task="swingup", planner="sampling", cd_damping=0.02,
+        cd_slide_damping=0.2,
+    )
+    agent = AIPoL(config).fit(env, seed=0)
+
+    def episode_return(steps=400):
+        time_step, total = env.reset(), 0.0
+        for _ in range(steps):
+            time_step = env.step(agent.policy(time_step))
+            total += time_step.reward
+        return total
+
+    learned = episode_return()
+    agent.set_pseudo_value(lambda rows: np.zeros(len(rows)))
+    assert learned > 100 + episode_return()
