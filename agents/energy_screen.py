@@ -76,6 +76,16 @@ _FIVE = {"actions": [[-1.0], [-0.5], [0.0], [0.5], [1.0]]}
 VARIANTS["damped_ps_a5"] = (*_CARTPOLE, _FIVE, VARIANTS["damped_ps"][3])
 
 
+# dm_control's acrobot and the sparse cart-pole, with the cart-pole's best planner.
+_SEG12 = dict(planner_segments=12)
+VARIANTS["acro_default"] = ("dm_control/acrobot", "swingup", {}, {})
+VARIANTS["acro_damped_ps_seg12"] = ("dm_control/acrobot", "swingup", {},
+                                    {**_DAMPED, **_PS, **_SEG12})
+VARIANTS["acro_damped_ps_10x8"] = ("dm_control/acrobot", "swingup", {},
+                                   {**_DAMPED, **_PS, "planner_segment_steps": 10})
+VARIANTS["sparse_damped_ps_seg12"] = ("dm_control/cartpole", "swingup_sparse", {},
+                                      {**_DAMPED, **_PS, **_SEG12})
+
 # The mountain car at friction 0 and 0.0025; slide damping 0.5 is the friction 0.01 that
 # today's recipe climbs at (set_friction: -mass log(1 - 0.01) / 0.02 s).
 for _friction, _tag in ((0.0, "car0"), (0.0025, "car25")):
@@ -150,18 +160,19 @@ def records(path: Path) -> list[dict]:
 
 def table(path: Path) -> None:
     groups: dict[tuple, list[dict]] = {}
-    for r in records(path):
-        groups.setdefault((r["variant"], r["control"]), []).append(r)
-    print(f"{'variant':<24} {'ctl':>3} {'seeds':>12} {'mean':>7} {'std':>6} {'min':>6} "
+    for r in records(path):  # screened seeds (< 1000) apart from the confirmation's
+        groups.setdefault((r["variant"], r["control"], r["seed"] >= 1000), []).append(r)
+    print(f"{'variant':<24} {'ctl':>3} {'seeds':>12} {'goal':>4} {'mean':>7} {'std':>6} {'min':>6} "
           f"{'train s':>7} {'plan ms':>7}")
-    for (variant, control), rs in sorted(groups.items()):
+    for (variant, control, _), rs in sorted(groups.items()):
         rs.sort(key=lambda r: r["seed"])
         returns = np.array([r["return"] for r in rs])
         if rs[0]["variant"].startswith("car"):  # the car: steps to the goal
             returns = np.array([r["steps"] for r in rs])
         seeds = [r["seed"] for r in rs]
         span = f"{seeds[0]}-{seeds[-1]}({len(rs)})"
-        print(f"{variant:<24} {'c' if control else '':>3} {span:>12} "
+        reached = sum(r.get("goal", True) for r in rs)
+        print(f"{variant:<24} {'c' if control else '':>3} {span:>12} {reached:>4} "
               f"{returns.mean():7.1f} {returns.std():6.1f} {returns.min():6.1f} "
               f"{np.median([r['train_s'] for r in rs]):7.2f} "
               f"{np.median([r['plan_ms'] for r in rs]):7.2f}")
