@@ -69,6 +69,7 @@ add_variant("damped_ps_seg12_lean", "damped_ps_seg12", planner_sequences=32,
 add_variant("d05_seg12", "damped_ps_seg12", cd_damping=0.05, cd_slide_damping=0.5)
 add_variant("d05_seg16", "damped_ps_seg16", cd_damping=0.05, cd_slide_damping=0.5)
 add_variant("cut_ps", "ps_undamped", cd_cut=True)
+add_variant("cut_ps_seg12", "cut_ps", planner_segments=12)
 add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
 
 

@@ -30,7 +30,7 @@ cartpole/swingup       the same
 cartpole/*_sparse      as the dense variant (balance_sparse, swingup_sparse)
 pendulum/swingup       pole upright, at rest
 acrobot/swingup        both links upright (tip at the target above), at rest
-acrobot/swingup_sparse as acrobot/swingup
+acrobot/*_sparse       as acrobot/swingup (swingup_sparse)
 =====================  ===========================================================
 """
 
