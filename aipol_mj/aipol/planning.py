@@ -63,6 +63,8 @@ class PlannerEntry:
       horizon: The planner's parameters -> control steps its noise draws must cover.
       fields: The ``AIPoLConfig`` fields it reads.
       options: Its ``planner_options``: name -> (default, constraint).
+      check: Its parameters -> None, or a ValueError for a combination its options'
+        constraints cannot see (checked by the config); None: no such check.
     """
 
     build: Callable[[PlanningProblem], Planner]
@@ -71,6 +73,7 @@ class PlannerEntry:
     options: Mapping[str, tuple[Any, params.Constraint]] = dataclasses.field(
         default_factory=dict
     )
+    check: Callable[[Mapping[str, Any]], None] | None = None
 
     def parameters(self, config: Any) -> dict[str, Any]:
         """Its ``fields`` of ``config`` and its options (defaults filled in)."""
