@@ -115,6 +115,7 @@ def test_bad_arguments_raise(car, kwargs):
      dict(planner="sampling", planner_options={"sequences": 0}),
      dict(planner="sampling", planner_options={"along": -1.0}),
      dict(planner_options={"segments": 12}), dict(planner="sampling", lookahead=2),
+     dict(planner="sampling", noise_samples=4),
      dict(cd_damping=-1.0), dict(u_unknown=float("nan")), dict(cd_cut=1)],
 )
 def test_config_checks_the_new_fields(overrides):

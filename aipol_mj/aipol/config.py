@@ -380,6 +380,9 @@ def _ignored(config: Any) -> list[tuple[str, str]]:
     used = PLANNERS[config.planner].fields if config.planner in PLANNERS else ()
     rules += [(f, "planner", lambda c: True, "that planner does not read it")
               for e in PLANNERS.values() for f in e.fields if f not in used]
+    if config.planner in PLANNERS and not PLANNERS[config.planner].noise:
+        rules.append(("noise_samples", "planner", lambda c: not c.model_free,
+                      "that planner plans on the noise-free model"))
     found = []
     for name, other, ignored, why in rules:
         default = _default(name)

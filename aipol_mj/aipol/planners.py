@@ -64,6 +64,7 @@ PLANNERS: dict[str, PlannerEntry] = {
             "along": (0.0, params.Real(0.0, closed=True)),
             "seed": (0, params.Integer(0)),
         },
+        noise=False,  # it plans on the noise-free model
         check=_check_sampling,
     ),
 }

@@ -63,6 +63,7 @@ class PlannerEntry:
       horizon: The planner's parameters -> control steps its noise draws must cover.
       fields: The ``AIPoLConfig`` fields it reads.
       options: Its ``planner_options``: name -> (default, constraint).
+      noise: Whether it reads the noise draws (Eq. 6); False: ``noise_samples`` is refused.
       check: Its parameters -> None, or a ValueError for a combination its options'
         constraints cannot see (checked by the config); None: no such check.
     """
@@ -73,6 +74,7 @@ class PlannerEntry:
     options: Mapping[str, tuple[Any, params.Constraint]] = dataclasses.field(
         default_factory=dict
     )
+    noise: bool = True
     check: Callable[[Mapping[str, Any]], None] | None = None
 
     def parameters(self, config: Any) -> dict[str, Any]:
