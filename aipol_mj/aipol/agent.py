@@ -42,7 +42,7 @@ import numpy as np
 from dm_control.rl import control
 from threadpoolctl import threadpool_limits
 
-from aipol_mj.aipol import persistence
+from aipol_mj.aipol import dissipation, persistence
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.counterdemo import (
     cd_ranks,
@@ -153,9 +153,15 @@ class AIPoL:
         self.action_features_ = action_features(self.actions_, spec.minimum, spec.maximum)
 
         with self._timed("counter_demonstrations"):
+            # The CDs may run in a damped copy of the physics (issue 16); pi_U plans in env's.
             self.counter_demonstrations_ = counter_demonstrations(
-                env, cfg.n_cds, cfg.cd_length, cfg.cd_start, cfg.cd_controller, seed=cd_seed
+                dissipation.cd_environment(env, cfg), cfg.n_cds, cfg.cd_length, cfg.cd_start,
+                cfg.cd_controller, seed=cd_seed,
             )
+            if cfg.cd_cut:
+                self.counter_demonstrations_ = dissipation.informative_parts(
+                    env, self.counter_demonstrations_
+                )
         with self._timed("u"):
             self._fit_u(env, u_seed)
         self.noise_ = None
@@ -254,6 +260,12 @@ class AIPoL:
 
     def _build_policy(self) -> None:
         self._u_scorer = self._value("u")
+        if self.config.u_unknown:
+            # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
+            known = np.concatenate([cd.observations for cd in self.counter_demonstrations_])
+            self._u_scorer = dissipation.KnownRegionScorer(
+                self._u_scorer, self.features_(known), self.config.u_unknown
+            )
         if self.config.model_free:
             self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
 

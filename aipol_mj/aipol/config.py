@@ -144,6 +144,10 @@ CONSTRAINTS = {
     "cd_controller": Options(CONTROLLERS),
     "cd_ranking": Options(CD_RANKINGS),
     "cd_mirror": Flag(),
+    "cd_damping": Real(0.0, closed=True),
+    "cd_slide_damping": Real(0.0, closed=True),
+    "cd_cut": Flag(),
+    "u_unknown": Real(0.0, closed=True),
     "model_free": Flag(),
     "feature_units": Options(FEATURE_UNITS),
     "ranker": Options(lambda: tuple(RANKERS)),
@@ -205,6 +209,15 @@ class AIPoLConfig:
     cd_mirror: bool = False
     """Add every CD mirrored by the task's state symmetry (``task.observation_symmetry()``,
     e.g. the bicycle's left-right one): U is then fitted symmetric."""
+    cd_damping: float = 0.0
+    """Damping added to every hinge joint of a copy of the physics the CDs run in (the agent
+    plans in the true physics), so that a CD's time order follows the energy; 0: none
+    (``aipol_mj.aipol.dissipation``, issue 16)."""
+    cd_slide_damping: float = 0.0
+    """As ``cd_damping``, for the slide joints."""
+    cd_cut: bool = False
+    """Keep each CD only up to its first state farthest from its start (in feature units):
+    in an undamped CD the later states come back towards the goal."""
 
     model_free: bool = False
     """Learn the pseudo Q-value and act by pi_Q (Alg. 2) instead of pi_U through the model."""
@@ -225,12 +238,18 @@ class AIPoLConfig:
     u_features: str = "rbf"
     """'rbf': the Gaussian-kernel RankSVM (the paper's); 'quadratic': a linear RankSVM on the
     centred features and their pairwise products (``aipol_mj.aipol.feature_maps``)."""
+    u_unknown: float = 0.0
+    """> 0: U far from every CD state falls to U's lowest CD score, with a Gaussian weight of
+    this 1/sigma^2 on the distance to the nearest CD state (features in [0, 1]); 0: off."""
 
     # pi_U through the known model.
     planner: str = "greedy"
-    """The planner, a name of ``aipol_mj.aipol.planners.PLANNERS`` ('greedy': Eq. 5-6)."""
+    """The planner, a name of ``aipol_mj.aipol.planners.PLANNERS`` ('greedy': Eq. 5-6;
+    'sampling': receding-horizon sampling, ``aipol_mj.aipol.sampling``)."""
     planner_options: dict = dataclasses.field(default_factory=dict, hash=False)
-    """Options a planner declares in its ``PLANNERS`` entry (the greedy planner has none)."""
+    """Options a planner declares in its ``PLANNERS`` entry (the greedy planner has none; the
+    sampling planner's: method, sequences, segments, segment_steps, replan, mutations,
+    iterations, along, seed)."""
     lookahead: int = 1
     """Control steps looked ahead per decision (2 for the bicycle, Sec. 4.3)."""
     hold: int = 1
@@ -283,6 +302,8 @@ class AIPoLConfig:
             raise ValueError(f"planner_options {unknown} are not options of planner "
                              f"{self.planner!r}; valid: {valid}.")
         check_table({name: c for name, (_, c) in entry.options.items()}, options)
+        if entry.check is not None:
+            entry.check(entry.parameters(self))
         if self.model_free and self.q_episode_length < self.q_horizon + self.q_tail + 1:
             raise ValueError(
                 f"q_episode_length must be an integer >= {self.q_horizon + self.q_tail + 1} "
@@ -369,6 +390,9 @@ def _ignored(config: Any) -> list[tuple[str, str]]:
     used = PLANNERS[config.planner].fields if config.planner in PLANNERS else ()
     rules += [(f, "planner", lambda c: True, "that planner does not read it")
               for e in PLANNERS.values() for f in e.fields if f not in used]
+    if config.planner in PLANNERS and not PLANNERS[config.planner].noise:
+        rules.append(("noise_samples", "planner", lambda c: not c.model_free,
+                      "that planner plans on the noise-free model"))
     found = []
     for name, other, ignored, why in rules:
         default = _default(name)

@@ -40,3 +40,9 @@ DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
 }
+# The sparse variants: the dense variant's recipe (AIPoL ignores the reward).
+DM_CONTROL_DEFAULTS.update(
+    {(domain, f"{task}_sparse"): dict(DM_CONTROL_DEFAULTS[(domain, task)])
+     for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
+                          ("acrobot", "swingup"))}
+)

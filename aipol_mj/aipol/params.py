@@ -36,14 +36,17 @@ class Integer:
 
 @dataclasses.dataclass(frozen=True)
 class Real:
-    """A finite real number (not a bool) > low, or in (low, high] with ``high``."""
+    """A finite real number (not a bool) > low (>= low with ``closed``), or in (low, high]
+    with ``high``."""
 
     low: float = 0.0
     high: float | None = None
+    closed: bool = False
 
     def check(self, name: str, value: Any) -> None:
-        valid = (f"lie in ({self.low:g}, {self.high:g}]" if self.high is not None
-                 else f"be a finite number > {self.low:g}")
+        bracket, relation = ("[", ">=") if self.closed else ("(", ">")
+        valid = (f"lie in {bracket}{self.low:g}, {self.high:g}]" if self.high is not None
+                 else f"be a finite number {relation} {self.low:g}")
         ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
         if ok:
             try:
@@ -51,7 +54,8 @@ class Real:
             except OverflowError:  # a Python int beyond float range
                 ok = False
             else:
-                ok = math.isfinite(number) and number > self.low
+                above = number >= self.low if self.closed else number > self.low
+                ok = math.isfinite(number) and above
                 ok = ok and (self.high is None or number <= self.high)
         if not ok:
             shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:37]}..."

@@ -7,13 +7,16 @@ every planner but the one it names (``AIPoLConfig``'s cross-field check).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from aipol_mj.aipol import params
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.aipol.planning import Planner, PlannerEntry, PlanningProblem
 from aipol_mj.aipol.policies import ValueGreedyPolicy, branch_horizon
+from aipol_mj.aipol.sampling import METHODS, SamplingPolicy
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite.environment import neutral_action
@@ -33,12 +36,36 @@ def _greedy(problem: PlanningProblem) -> ValueGreedyPolicy:
     )
 
 
+def _check_sampling(p: Mapping[str, Any]) -> None:
+    horizon = p["segments"] * p["segment_steps"]
+    if p["replan"] > horizon:
+        raise ValueError(f"planner_options replan must lie in [1, segments * segment_steps = "
+                         f"{horizon}], got {p['replan']!r}.")
+
+
 #: Planner name -> entry (``AIPoLConfig.planner``).
 PLANNERS: dict[str, PlannerEntry] = {
     "greedy": PlannerEntry(
         _greedy,
         horizon=lambda p: branch_horizon(p["lookahead"], p["hold"], p["tail"]),
         fields=("lookahead", "hold", "tail", "tail_top"),
+    ),
+    "sampling": PlannerEntry(
+        SamplingPolicy.from_problem,
+        horizon=lambda p: p["segments"] * p["segment_steps"],
+        options={
+            "method": ("sampling", params.Options(METHODS)),
+            "sequences": (48, params.Integer(1)),
+            "segments": (8, params.Integer(1)),
+            "segment_steps": (6, params.Integer(1)),
+            "replan": (6, params.Integer(1)),
+            "mutations": (16, params.Integer(0)),
+            "iterations": (1, params.Integer(1)),
+            "along": (0.0, params.Real(0.0, closed=True)),
+            "seed": (0, params.Integer(0)),
+        },
+        noise=False,  # it plans on the noise-free model
+        check=_check_sampling,
     ),
 }
 
