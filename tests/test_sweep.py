@@ -260,3 +260,10 @@ def test_ray_backend_spreads_runs_and_resumes(ray_cluster, tmp_path):
     assert run_sweep(experiment, db, backend="ray", progress=False).skipped == 6
     failing = Experiment("ray-flaky", flaky_run, [{"x": 1}], seeds=[0, 1])
     assert run_sweep(failing, db, backend="ray", progress=False).failed == 1
+
+
+def test_the_report_counts_one_run_in_the_singular():
+    from aipol_mj.experiments.sweep import SweepReport
+
+    assert str(SweepReport(executed=1)).startswith("1 run executed")
+    assert str(SweepReport(executed=2, skipped=1)).startswith("2 runs executed")

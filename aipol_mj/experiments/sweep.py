@@ -165,7 +165,8 @@ class SweepReport:
 
     def __str__(self) -> str:
         text = (
-            f"{self.executed} runs executed ({self.failed} failed), {self.skipped} already "
+            f"{self.executed} run{'' if self.executed == 1 else 's'} executed "
+            f"({self.failed} failed), {self.skipped} already "
             f"done, in {self.seconds:.1f} s"
         )
         if self.failed:
