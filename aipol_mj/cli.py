@@ -204,8 +204,7 @@ def _actions_text(facts: dict[str, Any]) -> str:
 def _run_tasks(args: argparse.Namespace) -> int:
     if args.json is not None:
         validate_output_file(args.json, "--json file")
-    listing = {}
-    print(f"{'task':<28} {'from':<12} {'control step':>12} {'episode':>22}  actions")
+    listing, rows = {}, []
     for domain, task, source in all_tasks():
         facts = task_facts(load_task(domain, task))
         listing[f"{domain}/{task}"] = {"source": source, **facts}
@@ -214,8 +213,12 @@ def _run_tasks(args: argparse.Namespace) -> int:
             f"{steps:,} steps ({facts['episode_seconds']:g} s)" if steps is not None else "no limit"
         )
         where = "reference" if domain == REFERENCE_TASK[0] else source
+        rows.append((f"{domain}/{task}", where, facts, episode))
+    width = max(len(name) for name, *_ in rows)
+    print(f"{'task':<{width}} {'from':<12} {'control step':>12} {'episode':>22}  actions")
+    for name, where, facts, episode in rows:
         print(
-            f"{domain + '/' + task:<28} {where:<12} {facts['control_timestep']:>10g} s "
+            f"{name:<{width}} {where:<12} {facts['control_timestep']:>10g} s "
             f"{episode:>22}  {_actions_text(facts)}"
         )
     print("reference: the paper's bicycle, Randlov & Alstrom's equations (aipol_mj.reference); "
@@ -715,6 +718,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
+    except BrokenPipeError:  # the reader went away (`aipol-mj tasks | head`): not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, RuntimeError, OSError) as error:
         print(f"aipol-mj {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return 2

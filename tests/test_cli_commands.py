@@ -103,3 +103,19 @@ def test_train_help_names_what_the_seed_seeds(capsys):
         main(["train", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "first run" not in text and "seed of the training" in text
+
+
+def test_tasks_columns_line_up_and_a_closed_pipe_is_no_error(capsys):
+    assert main(["tasks"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if " s " in line]
+    starts = {line.index(" s ") for line in rows}  # the control step's unit, one column
+    assert len(rows) == len(all_tasks()) and len(starts) == 1
+
+    import subprocess
+    import sys
+
+    reader = subprocess.run(
+        f"{sys.executable} -m aipol_mj.cli tasks | head -1", shell=True,
+        capture_output=True, text=True, timeout=120,
+    )
+    assert reader.stdout.startswith("task") and "Broken pipe" not in reader.stderr
