@@ -25,6 +25,7 @@ import numpy as np
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.experiments.evaluation import constant_pseudo_value
 from aipol_mj.suite.environment import seed_task
 
@@ -79,6 +80,14 @@ add_variant("cut_ps_seg12", "cut_ps", planner_options=dict(segments=12))
 add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
 
 
+# Hand-over near the goal (lead 4's hold): dm_control's cartpole/balance recipe, fitted on
+# the same task, plans where its U is at least its CDs' at near_goal_steps steps.
+_BALANCE = dict(DM_CONTROL_DEFAULTS[("cartpole", "balance")])
+for _steps in (30, 60, 100):
+    add_variant(f"seg12_near{_steps}", "damped_ps_seg12", near_goal=_BALANCE,
+                near_goal_steps=_steps)
+
+
 _FIVE = {"actions": [[-1.0], [-0.5], [0.0], [0.5], [1.0]]}
 VARIANTS["damped_ps_a5"] = (*_CARTPOLE, _FIVE, VARIANTS["damped_ps"][3])
 
@@ -93,22 +102,39 @@ VARIANTS["acro_damped_ps_10x8"] = ("dm_control/acrobot", "swingup", {},
 VARIANTS["sparse_damped_ps_seg12"] = ("dm_control/cartpole", "swingup_sparse", {},
                                       {**_DAMPED, **_PS, **_SEG12})
 
-# The mountain car at friction 0 and 0.0025; slide damping 0.5 is the friction 0.01 that
-# today's recipe climbs at (set_friction: -mass log(1 - 0.01) / 0.02 s).
-for _friction, _tag in ((0.0, "car0"), (0.0025, "car25")):
+# The mountain car at Fig. 1's frictions (tag: car<friction x 1e4>); slide damping 0.5 is the
+# friction 0.01 that today's recipe climbs at (set_friction: -mass log(1 - 0.01) / 0.02 s).
+# The variants pin the car's defaults from before this screen (Table 1's U, no damping).
+_CAR_BEFORE = {"u_gamma": 1e-3, "cd_slide_damping": 0.0, "cd_damping_mode": "add"}
+_G01 = {"u_gamma": 0.01}
+_BELOW = {"cd_slide_damping": 0.5, "cd_damping_mode": "add_below", **_G01}
+for _friction in np.round(np.linspace(0.0, 0.02, 9), 4).tolist():
+    _tag = f"car{round(_friction * 1e4)}"
     _car = ("mountain_car", "climb", {"friction": _friction})
-    VARIANTS[f"{_tag}_greedy"] = (*_car, {})
-    VARIANTS[f"{_tag}_damped_greedy"] = (*_car, {"cd_slide_damping": 0.5})
-    VARIANTS[f"{_tag}_damped_ps"] = (*_car, {"cd_slide_damping": 0.5, **_PS})
-    VARIANTS[f"{_tag}_ps"] = (*_car, _PS)
-    VARIANTS[f"{_tag}_d025_greedy"] = (*_car, {"cd_slide_damping": 0.25})
-    VARIANTS[f"{_tag}_d1_greedy"] = (*_car, {"cd_slide_damping": 1.0})
-    VARIANTS[f"{_tag}_d035_greedy"] = (*_car, {"cd_slide_damping": 0.35})
-    VARIANTS[f"{_tag}_damped_g01_greedy"] = (*_car, {"cd_slide_damping": 0.5, "u_gamma": 0.01})
-    VARIANTS[f"{_tag}_damped_g01_ps"] = (*_car, {"cd_slide_damping": 0.5, "u_gamma": 0.01,
-                                                 **_PS})
-    VARIANTS[f"{_tag}_damped_len300_greedy"] = (*_car, {"cd_slide_damping": 0.5,
-                                                        "cd_length": 300})
+    for _name, _changes in {
+        "greedy": {},
+        "damped_greedy": {"cd_slide_damping": 0.5},
+        "damped_ps": {"cd_slide_damping": 0.5, **_PS},
+        "ps": _PS,
+        "d025_greedy": {"cd_slide_damping": 0.25},
+        "d1_greedy": {"cd_slide_damping": 1.0},
+        "d035_greedy": {"cd_slide_damping": 0.35},
+        "damped_g01_greedy": {"cd_slide_damping": 0.5, **_G01},
+        "damped_g01_ps": {"cd_slide_damping": 0.5, **_G01, **_PS},
+        "damped_len300_greedy": {"cd_slide_damping": 0.5, "cd_length": 300},
+        "g01_greedy": _G01,
+        # Slide damping raised to at least 0.5 (friction 0.01's) instead of increased by it,
+        # or to friction 0.015's and 0.02's.
+        "floor_g01_greedy": {"cd_slide_damping": 0.5, "cd_damping_mode": "floor", **_G01},
+        "floor75_g01_greedy": {"cd_slide_damping": 0.75, "cd_damping_mode": "floor", **_G01},
+        "floor100_g01_greedy": {"cd_slide_damping": 1.0, "cd_damping_mode": "floor", **_G01},
+        # Slide damping 0.5 added only where the car's own is below it (friction < 0.01): the
+        # car's defaults since this screen.
+        "below_g01_greedy": _BELOW,
+        "below_g01_free": {**_BELOW, "model_free": True},
+        "free": {"model_free": True},
+    }.items():
+        VARIANTS[f"{_tag}_{_name}"] = (*_car, {**_CAR_BEFORE, **_changes})
 
 
 def parse_seeds(text: str) -> list[int]:

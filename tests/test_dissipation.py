@@ -43,6 +43,34 @@ def test_the_damping_survives_a_task_that_sets_its_own_at_reset():
     assert not env.physics.model.dof_damping.any()
 
 
+@pytest.mark.parametrize("friction", [0.0, 0.0025, 0.02])
+def test_a_damping_floor_raises_the_slides_damping_and_leaves_a_higher_one(friction):
+    env = suite.load("mountain_car", "climb", task_kwargs={"friction": friction})
+    env.reset()
+    model = env.physics.model
+    slides = model.jnt_dofadr[model.jnt_type == 2]
+    own = model.dof_damping[slides].copy()
+    floored = damped_copy(env, slide=0.5, mode="floor")
+    floored.reset()
+    assert np.allclose(floored.physics.model.dof_damping[slides], np.maximum(own, 0.5))
+    car = env.physics.named.model.dof_damping
+    if friction == 0.02:  # the car's own friction is above the floor: its CDs' physics
+        assert np.allclose(floored.physics.named.model.dof_damping[["x", "z"]], car[["x", "z"]])
+    added = damped_copy(env, slide=0.5)
+    added.reset()
+    assert np.allclose(added.physics.model.dof_damping[slides], own + 0.5)
+    below = damped_copy(env, slide=0.5, mode="add_below")
+    below.reset()
+    # every slide (the yoke's undamped slot too) gets it, or none: the largest decides
+    expected = own + 0.5 if own.max() < 0.5 else own
+    assert np.allclose(below.physics.model.dof_damping[slides], expected)
+
+
+def test_an_unknown_damping_mode_names_the_valid_ones():
+    with pytest.raises(ValueError, match="'add', 'floor', 'add_below'"):
+        damped_copy(_cartpole(), hinge=0.1, mode="max")
+
+
 def test_a_damped_cd_loses_its_energy_and_an_undamped_one_keeps_it():
     env = _cartpole()
 

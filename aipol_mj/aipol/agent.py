@@ -53,6 +53,7 @@ from aipol_mj.aipol.counterdemo import (
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_threshold
 from aipol_mj.aipol.planners import Planner, build_planner, noise_horizon
 from aipol_mj.aipol.policies import QGreedyPolicy, noise_draws
 from aipol_mj.aipol.pseudo_q import (
@@ -71,6 +72,7 @@ from aipol_mj.suite.environment import flat_observation, task_actions
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
 _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_"}
+_NEAR = "near_goal/"  # prefix of the near-goal agent's arrays in the file
 
 
 def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any) -> int:
@@ -117,6 +119,7 @@ class AIPoL:
         self._env: control.Environment | None = None
         self._model: TransitionModel | None = None
         self._planner: Planner | None = None
+        self._switch: NearGoalSwitch | None = None
 
     @classmethod
     def for_domain(cls, domain: str, model_free: bool = False, **overrides: Any) -> AIPoL:
@@ -143,8 +146,9 @@ class AIPoL:
 
     def _fit(self, env: control.Environment, seed: int) -> AIPoL:
         cfg = self.config
-        cd_seed, u_seed, trace_seed, q_seed, noise_seed = (
-            int(s) for s in np.random.SeedSequence(seed).generate_state(5)
+        # The first five seeds are those of agents fitted before the near-goal agent.
+        cd_seed, u_seed, trace_seed, q_seed, noise_seed, near_seed = (
+            int(s) for s in np.random.SeedSequence(seed).generate_state(6)
         )
         self.fit_seconds_ = {}
         started = time.perf_counter()
@@ -170,6 +174,10 @@ class AIPoL:
                 self._fit_q(env, trace_seed, q_seed)
         else:
             self.noise_ = noise_draws(env, cfg.noise_samples, noise_horizon(cfg), noise_seed)
+        self.near_goal_ = None
+        if cfg.near_goal is not None:
+            with self._timed("near_goal"):
+                self.near_goal_ = AIPoL(cfg.near_goal_config()).fit(env, seed=near_seed)
         self.fit_seconds_["total"] = time.perf_counter() - started
 
         self.task_signature_ = persistence.task_signature(env)
@@ -268,6 +276,14 @@ class AIPoL:
             )
         if self.config.model_free:
             self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
+        near = getattr(self, "near_goal_", None)
+        if near is not None:
+            # The fitted U of the near-goal agent decides where it acts, whatever U it plans on.
+            fitted, features = near._u_scorer, near.features_
+            self._near_value = lambda observations: fitted(features(observations))
+            self._near_threshold = near_goal_threshold(
+                self._near_value, near.counter_demonstrations_, self.config.near_goal_steps
+            )
 
     # Acting --------------------------------------------------------------------------------
 
@@ -291,6 +307,12 @@ class AIPoL:
                 self.config, self._model, self._u_scorer, self.features_, self.actions_,
                 self.noise_,
             )
+            near = getattr(self, "near_goal_", None)
+            if near is not None:
+                near.bind(env)
+                self._switch = NearGoalSwitch(
+                    self._planner, near._planner, self._near_value, self._near_threshold
+                )
         return self
 
     def set_pseudo_value(self, value) -> AIPoL:
@@ -303,6 +325,8 @@ class AIPoL:
         if self.config.model_free:
             raise ValueError("A model-free agent acts by Q; set_pseudo_value is for pi_U.")
         self._u_scorer = value
+        if getattr(self, "near_goal_", None) is not None:
+            self.near_goal_.set_pseudo_value(value)
         if self._env is not None:
             self.bind(self._env)
         return self
@@ -346,8 +370,14 @@ class AIPoL:
         """The action index for the bound env's current state."""
         if self.config.model_free:
             return self._q_policy(flat_observation(self._bound_env()))
-        self._bound_env()
-        return self._planner(self._model.get_state())
+        env = self._bound_env()
+        return self._decide(self._model.get_state(), flat_observation(env))
+
+    def _decide(self, state: np.ndarray, observation: np.ndarray) -> int:
+        """pi_U: the planner, or with a near-goal agent the `NearGoalSwitch` of both."""
+        if self._switch is not None:
+            return self._switch(state, observation)
+        return self._planner(state)
 
     def act(
         self,
@@ -366,7 +396,7 @@ class AIPoL:
             return self._q_policy(observation)
         if state is not None:
             self._bound_env()
-            return self._planner(np.asarray(state, dtype=float))
+            return self._decide(np.asarray(state, dtype=float), observation)
         current = flat_observation(self._bound_env())
         if current.shape != observation.shape or not np.allclose(current, observation):
             raise ValueError(
@@ -395,25 +425,59 @@ class AIPoL:
     # Persistence ---------------------------------------------------------------------------
 
     def _fitted_arrays(self) -> dict[str, np.ndarray]:
-        """Every fitted array, by its name in the file: `_ARRAYS`, then the parts' own."""
+        """Every fitted array, by its name in the file: `_ARRAYS`, then the parts' own, then
+        the near-goal agent's under ``near_goal/``."""
         arrays = {name: getattr(self, attribute) for name, attribute in _ARRAYS.items()}
         parts = {"feature": self.features_.to_arrays(),
                  "cd": cds_to_arrays(self.counter_demonstrations_)}
         arrays.update({f"{part}_{k}": v for part, named in parts.items() for k, v in named.items()})
+        near = getattr(self, "near_goal_", None)
+        if near is not None:
+            arrays.update({_NEAR + k: v for k, v in near._fitted_arrays().items()})
         return {name: value for name, value in arrays.items() if value is not None}
+
+    def _rankers(self) -> dict[str, Ranker]:
+        """The fitted rankers by their name in the file (the near-goal agent's U: 'near_u')."""
+        rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
+                   if hasattr(self, f"{part}_")}
+        if getattr(self, "near_goal_", None) is not None:
+            rankers["near_u"] = self.near_goal_.u_
+        return rankers
 
     def save(self, path: str | Path) -> Path:
         """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path."""
         self._check_fitted()
-        rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
-                   if hasattr(self, f"{part}_")}
         metadata = {
             "config": self.config.to_dict(),
             "task": self.task_signature_,
             "fit_seconds": self.fit_seconds_,
             "q_constraints_available": getattr(self, "q_constraints_available_", None),
         }
-        return persistence.write(path, metadata, self._fitted_arrays(), rankers)
+        return persistence.write(path, metadata, self._fitted_arrays(), self._rankers())
+
+    @classmethod
+    def _restore(
+        cls, path, config: AIPoLConfig, task: dict, arrays: dict[str, np.ndarray], rankers: dict
+    ) -> AIPoL:
+        """An agent of ``config`` from a file's arrays and rankers (not yet bound)."""
+        agent = cls(config)
+        agent.task_signature_ = task
+        for name, attribute in _ARRAYS.items():
+            setattr(agent, attribute, arrays.get(name))
+        parts = {part: {k[len(part) + 1:]: v for k, v in arrays.items()
+                        if k.startswith(f"{part}_")} for part in ("feature", "cd")}
+        obs_dim = sum(size for _, size in task["observation_layout"])
+        agent.features_ = persistence.checked(
+            path, StateFeatures.from_arrays, parts["feature"], obs_dim,
+            config.feature_units == "scaled",
+        )
+        agent.counter_demonstrations_ = persistence.checked(
+            path, cds_from_arrays, parts["cd"], obs_dim
+        )
+        agent.u_ = rankers["u"]
+        if config.model_free:
+            agent.q_ = rankers["q"]
+        return agent
 
     @classmethod
     def load(cls, path: str | Path, env: control.Environment | None = None) -> AIPoL:
@@ -424,26 +488,23 @@ class AIPoL:
         (truncated, altered, inconsistent) or that was made for another task than ``env``'s.
         """
         metadata, arrays, rankers = persistence.read(path)
-        agent = cls(persistence.checked(path, AIPoLConfig.from_dict, metadata["config"]))
-        agent.task_signature_ = metadata["task"]
+        config = persistence.checked(path, AIPoLConfig.from_dict, metadata["config"])
+        agent = cls._restore(path, config, metadata["task"], arrays, rankers)
         agent.fit_seconds_ = metadata["fit_seconds"]
         if metadata["q_constraints_available"] is not None:
             agent.q_constraints_available_ = int(metadata["q_constraints_available"])
-        for name, attribute in _ARRAYS.items():
-            setattr(agent, attribute, arrays.get(name))
-        parts = {part: {k[len(part) + 1:]: v for k, v in arrays.items()
-                        if k.startswith(f"{part}_")} for part in ("feature", "cd")}
-        obs_dim = sum(size for _, size in agent.task_signature_["observation_layout"])
-        agent.features_ = persistence.checked(
-            path, StateFeatures.from_arrays, parts["feature"], obs_dim,
-            agent.config.feature_units == "scaled",
-        )
-        agent.counter_demonstrations_ = persistence.checked(
-            path, cds_from_arrays, parts["cd"], obs_dim
-        )
-        agent.u_ = rankers["u"]
-        if agent.config.model_free:
-            agent.q_ = rankers["q"]
+        agent.near_goal_ = None
+        if config.near_goal is not None:
+            if "near_u" not in rankers:
+                raise ValueError(f"{path} is an incomplete AIPoL agent file: a near-goal config "
+                                 "without the ranker 'near_u'.")
+            near_arrays = {k[len(_NEAR):]: v for k, v in arrays.items() if k.startswith(_NEAR)}
+            agent.near_goal_ = cls._restore(
+                path, config.near_goal_config(), metadata["task"], near_arrays,
+                {"u": rankers["near_u"]},
+            )
+            agent.near_goal_.fit_seconds_ = {}
+            agent.near_goal_._build_policy()
         agent._build_policy()
         if env is None:
             env = persistence.load_env(agent.task_signature_, path)

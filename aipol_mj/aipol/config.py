@@ -22,6 +22,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from aipol_mj.aipol.counterdemo import CONTROLLERS
+from aipol_mj.aipol.dissipation import DAMPING_MODES
 from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.aipol.feature_maps import FEATURE_MAPS
 from aipol_mj.aipol.features import FEATURE_UNITS
@@ -59,7 +60,9 @@ DEFAULTS: dict[str, Defaults] = {
             u_C=1e3, u_gamma=1e-3, q_constraints=500, q_C=1e3, q_gamma=1e-3, eta=0.10,
         ),
         text=dict(lookahead=1, q_start="uniform", q_horizon=1),
-        package=dict(q_gamma=0.03),
+        package=dict(
+            q_gamma=0.03, u_gamma=0.01, cd_slide_damping=0.5, cd_damping_mode="add_below"
+        ),
     ),
     "bicycle": Defaults(
         table_1=dict(
@@ -97,6 +100,9 @@ _SEE = "docs/deviations.md"
 DEVIATIONS: dict[str, dict[str, str]] = {
     "mountain_car": {
         "q_gamma": "0.03 instead of 1e-3: 1e-3 leaves Q almost constant in the action.",
+        "u_gamma": "0.01 instead of 1e-3: with damped CDs, the goal sooner at low friction.",
+        "cd_slide_damping": "0.5 (friction 0.01's) added to the CDs' physics below friction 0.01.",
+        "cd_damping_mode": "'add_below': at friction >= 0.01 the CDs run in the car's own physics.",
     },
     "bicycle": {
         "cd_length": "1000 instead of 5: each CD is the random rider from upright to the fall.",
@@ -127,7 +133,8 @@ DEVIATIONS: dict[str, dict[str, str]] = {
 def _planner_fields() -> tuple[str, ...]:
     """The fields only pi_U reads: every planner's, the noise draws and the choice itself."""
     names = [name for entry in PLANNERS.values() for name in entry.fields]
-    return (*dict.fromkeys(names), "noise_samples", "planner", "planner_options")
+    return (*dict.fromkeys(names), "noise_samples", "planner", "planner_options", "near_goal",
+            "near_goal_steps")
 
 
 #: The fields only pi_Q's learning reads (Alg. 2).
@@ -146,6 +153,7 @@ CONSTRAINTS = {
     "cd_mirror": Flag(),
     "cd_damping": Real(0.0, closed=True),
     "cd_slide_damping": Real(0.0, closed=True),
+    "cd_damping_mode": Options(DAMPING_MODES),
     "cd_cut": Flag(),
     "u_unknown": Real(0.0, closed=True),
     "model_free": Flag(),
@@ -160,6 +168,7 @@ CONSTRAINTS = {
     "tail": Integer(0),
     "tail_top": Integer(0),
     "noise_samples": Integer(0),
+    "near_goal_steps": Integer(0),
     "q_constraints": Integer(1),
     "q_C": Real(),
     "q_gamma": Real(),
@@ -178,8 +187,11 @@ _IGNORED: tuple[tuple[str, str, Callable[[Any], bool], str], ...] = (
     *((f, "model_free", lambda c: not c.model_free, "a model-based agent learns no Q")
       for f in Q_FIELDS),
     ("tail_top", "tail", lambda c: c.tail == 0, "no tail to give the continuations"),
+    ("near_goal_steps", "near_goal", lambda c: c.near_goal is None, "no near-goal agent"),
     ("tail_top", "lookahead", lambda c: c.lookahead == 1,
      "each first action has one continuation"),
+    ("cd_damping_mode", "cd_damping",
+     lambda c: c.cd_damping == 0 and c.cd_slide_damping == 0, "no damping to apply"),
     ("u_gamma", "u_features", lambda c: c.u_features == "quadratic",
      "the quadratic map is fitted by a linear ranker"),
     ("q_gamma", "q_features", lambda c: c.q_features == "quadratic",
@@ -215,6 +227,12 @@ class AIPoLConfig:
     (``aipol_mj.aipol.dissipation``, issue 16)."""
     cd_slide_damping: float = 0.0
     """As ``cd_damping``, for the slide joints."""
+    cd_damping_mode: str = "add"
+    """'add': ``cd_damping`` and ``cd_slide_damping`` add to the joints' own damping; 'floor':
+    they raise each joint's to at least that value; 'add_below': they add to all the joints
+    of their type only if the largest own damping among them is below that value, so that a
+    task that is already that dissipative (the mountain car at a friction of 0.01 or more)
+    runs its CDs in its own physics."""
     cd_cut: bool = False
     """Keep each CD only up to its first state farthest from its start (in feature units):
     in an undamped CD the later states come back towards the goal."""
@@ -262,6 +280,13 @@ class AIPoLConfig:
     U without the tail, that get the tail (0: all |A|^(lookahead - 1) of them)."""
     noise_samples: int = 0
     """k noise draws averaged per branch (Eq. 6); 0 plans on the noise-free model (Eq. 5)."""
+    near_goal: dict | None = dataclasses.field(default=None, hash=False)
+    """The fields of a second, model-based AIPoL agent (``AIPoLConfig(**near_goal)``) fitted on
+    the same task that acts near the goal, e.g. a balance recipe under a swing-up's: where its
+    U is at least that of its CDs' states ``near_goal_steps`` steps from the goal, it plans,
+    elsewhere this agent's planner does. None: one agent."""
+    near_goal_steps: int = 60
+    """Steps along the near-goal agent's CDs (median over them) that bound where it acts."""
 
     # Pseudo Q-value (Table 1, nb const, C2, 1/sigma2^2; Sec. 3.3).
     q_constraints: int = 500
@@ -304,6 +329,8 @@ class AIPoLConfig:
         check_table({name: c for name, (_, c) in entry.options.items()}, options)
         if entry.check is not None:
             entry.check(entry.parameters(self))
+        if self.near_goal is not None:
+            self.near_goal_config()
         if self.model_free and self.q_episode_length < self.q_horizon + self.q_tail + 1:
             raise ValueError(
                 f"q_episode_length must be an integer >= {self.q_horizon + self.q_tail + 1} "
@@ -311,6 +338,22 @@ class AIPoLConfig:
                 f"{self.q_episode_length!r}."
             )
         self._check_used()
+
+    def near_goal_config(self) -> AIPoLConfig | None:
+        """The config of the near-goal agent (``near_goal``), or None; a ValueError names what
+        is wrong with it."""
+        values = self.near_goal
+        if values is None:
+            return None
+        if not isinstance(values, dict) or not all(isinstance(k, str) for k in values):
+            raise ValueError(f"near_goal must be a dict of AIPoLConfig fields, got {values!r}.")
+        for name, why in (("near_goal", "one hand-over"), ("model_free", "it plans")):
+            if values.get(name, getattr(AIPoLConfig, name)) not in (None, False):
+                raise ValueError(f"near_goal cannot set {name}={values[name]!r} ({why}).")
+        try:
+            return AIPoLConfig.from_dict(dict(values))
+        except ValueError as error:
+            raise ValueError(f"near_goal: {error}") from None
 
     def memory_estimate(self, obs_dim: int, n_actions: int, noise_dim: int) -> int:
         """Bytes the largest arrays of ``fit`` and of the planner take, roughly (float64),

@@ -5,9 +5,9 @@ energy (the frictionless car, the undamped pole) a CD left to the neutral contro
 back towards the goal, and its time order says little about value (the paper's Sec. 4.2 and
 5). Three remedies, each an ``AIPoLConfig`` option:
 
-- `damped_copy` (``cd_damping``, ``cd_slide_damping``): the CDs run in a copy of the physics
-  with added joint damping, so that a CD's time order follows the energy; the agent still
-  plans in the true physics.
+- `damped_copy` (``cd_damping``, ``cd_slide_damping``, ``cd_damping_mode``): the CDs run in a
+  copy of the physics with added joint damping (or damping raised to a floor), so that a CD's
+  time order follows the energy; the agent still plans in the true physics.
 - `informative_part` (``cd_cut``): an undamped CD cut at its first state farthest from its
   start, the only part of it ordered by value.
 - `KnownRegionScorer` (``u_unknown``): U falls to its lowest CD score far from every CD state,
@@ -29,10 +29,16 @@ class _DampedEnvironment(control.Environment):
     """A ``control.Environment`` that adds damping to some dofs after every reset.
 
     A task may set the damping at reset (the mountain car's friction); the added damping
-    goes on top of whatever the task set.
+    goes on top of whatever the task set (``mode`` as in `damped_copy`).
     """
 
-    def __init__(self, env: control.Environment, added: np.ndarray) -> None:
+    def __init__(
+        self,
+        env: control.Environment,
+        added: np.ndarray,
+        mode: str = "add",
+        groups: tuple[np.ndarray, ...] = (),
+    ) -> None:
         physics = env.physics.copy(share_model=False)
         super().__init__(
             physics,
@@ -42,13 +48,25 @@ class _DampedEnvironment(control.Environment):
             legacy_step=env.physics.legacy_step,
         )
         self._added = np.asarray(added, dtype=float)
+        self._mode = mode
+        self._groups = groups
         self._undamped = physics.model.dof_damping.copy()
         self._apply()
 
     def _apply(self) -> None:
         model = self.physics.model
         self._undamped = model.dof_damping.copy()
-        model.dof_damping[:] = self._undamped + self._added
+        own, added = self._undamped, self._added
+        if self._mode == "floor":
+            model.dof_damping[:] = np.maximum(own, added)
+        elif self._mode == "add_below":
+            damping = own.copy()
+            for dofs in self._groups:  # a joint type as a whole: is it dissipative enough?
+                if dofs.size and own[dofs].max() < added[dofs].max():
+                    damping[dofs] += added[dofs]
+            model.dof_damping[:] = damping
+        else:
+            model.dof_damping[:] = own + added
         # dm_control's legacy step uses the forces of the last mj_step1/forward.
         self.physics.forward()
 
@@ -59,27 +77,42 @@ class _DampedEnvironment(control.Environment):
         return time_step
 
 
+def _joint_dofs(model) -> tuple[np.ndarray, np.ndarray]:
+    """The dofs of the hinge joints and those of the slide joints."""
+    types = np.asarray(model.jnt_type).ravel()
+    dofs = np.asarray(model.jnt_dofadr).ravel()
+    return (dofs[types == mujoco.mjtJoint.mjJNT_HINGE], dofs[types == mujoco.mjtJoint.mjJNT_SLIDE])
+
+
 def added_damping(model, hinge: float = 0.0, slide: float = 0.0) -> np.ndarray:
     """(nv,) damping to add: ``hinge`` on every hinge joint's dof, ``slide`` on every slide's."""
     for name, value in (("hinge", hinge), ("slide", slide)):
         if isinstance(value, bool) or not (np.isfinite(value) and value >= 0):
             raise ValueError(f"{name} damping must be a finite number >= 0, got {value!r}.")
     added = np.zeros(model.nv)
-    types = np.asarray(model.jnt_type).ravel()
-    dofs = np.asarray(model.jnt_dofadr).ravel()
-    added[dofs[types == mujoco.mjtJoint.mjJNT_HINGE]] = hinge
-    added[dofs[types == mujoco.mjtJoint.mjJNT_SLIDE]] = slide
+    hinges, slides = _joint_dofs(model)
+    added[hinges] = hinge
+    added[slides] = slide
     return added
 
 
+DAMPING_MODES = ("add", "floor", "add_below")
+
+
 def damped_copy(
-    env: control.Environment, hinge: float = 0.0, slide: float = 0.0
+    env: control.Environment, hinge: float = 0.0, slide: float = 0.0, mode: str = "add"
 ) -> control.Environment:
     """A copy of ``env`` whose physics has ``hinge`` and ``slide`` damping added to every
-    hinge and slide joint (N m s / rad, N s / m); the task is ``env``'s own (same starts,
-    actions and generator), ``env``'s physics is left as it is."""
+    hinge and slide joint (N m s / rad, N s / m). With ``mode='floor'`` each such joint's
+    damping is raised to at least that value instead; with ``mode='add_below'`` it is added
+    to all the joints of a type (hinge, slide) only if the largest of their own dampings is
+    below it, so that a system that is already that dissipative (the mountain car at a
+    friction of 0.01 or more) keeps its own physics. The task is ``env``'s own (same starts,
+    actions and generator); ``env``'s physics is left as it is."""
+    if mode not in DAMPING_MODES:
+        raise ValueError(f"mode must be one of {DAMPING_MODES}, got {mode!r}.")
     added = added_damping(env.physics.model, hinge, slide)
-    return _DampedEnvironment(env, added)
+    return _DampedEnvironment(env, added, mode, _joint_dofs(env.physics.model))
 
 
 def informative_part(
@@ -136,12 +169,12 @@ class KnownRegionScorer:
 
 def cd_environment(env: control.Environment, config) -> control.Environment:
     """The env the CDs of ``config`` run in: ``env``, or its `damped_copy` with the config's
-    ``cd_damping`` and ``cd_slide_damping``."""
+    ``cd_damping``, ``cd_slide_damping`` and ``cd_damping_mode``."""
     hinge = getattr(config, "cd_damping", 0.0)
     slide = getattr(config, "cd_slide_damping", 0.0)
     if not (hinge or slide):
         return env
-    return damped_copy(env, hinge, slide)
+    return damped_copy(env, hinge, slide, getattr(config, "cd_damping_mode", "add"))
 
 
 def informative_parts(

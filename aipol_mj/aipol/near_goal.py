@@ -1,0 +1,71 @@
+"""A hand-over near the goal: a second AIPoL agent plans where its own U says the goal is near.
+
+A swing-up's recipe (CDs in damped physics, U read at the end of long action sequences) gets
+the pole up but holds it loosely; a balance recipe (random-controller CDs from the goal, a
+quadratic U, a short look-ahead) holds it tightly but cannot swing it up. With
+``AIPoLConfig.near_goal`` the agent fits the second recipe on the same task too, and
+`NearGoalSwitch` lets its planner act where its U is at least the median U of its CDs' states
+``near_goal_steps`` steps from the goal (states that its CDs show to be that close to the
+goal), and the first agent's planner everywhere else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from aipol_mj.aipol.counterdemo import CounterDemonstration
+from aipol_mj.aipol.planning import Planner
+
+
+def near_goal_threshold(
+    value: Callable[[np.ndarray], np.ndarray],
+    cds: Sequence[CounterDemonstration],
+    steps: int,
+) -> float:
+    """The median over ``cds`` of ``value`` (flat observations -> U) at each CD's state
+    ``steps`` steps from its start (its last state if it is shorter)."""
+    if not cds:
+        raise ValueError("the near-goal agent has no CDs to bound where it acts.")
+    states = np.stack([cd.observations[min(steps, len(cd.observations) - 1)] for cd in cds])
+    return float(np.median(value(states)))
+
+
+class NearGoalSwitch:
+    """pi_U of two agents: ``near`` where ``near_value(observation) >= threshold``, else ``far``.
+
+    A planner that keeps a plan between calls (the sampling planner) is reset when it takes
+    over again, since its plan is as old as the near agent's turn.
+
+    Args:
+      far: The agent's own planner (state -> action index).
+      near: The near-goal agent's planner, on the same transition model's states.
+      near_value: The near-goal agent's U on flat observations (B, obs_dim) -> (B,).
+      threshold: From `near_goal_threshold`.
+    """
+
+    def __init__(
+        self,
+        far: Planner,
+        near: Planner,
+        near_value: Callable[[np.ndarray], np.ndarray],
+        threshold: float,
+    ) -> None:
+        self.far, self.near, self.near_value = far, near, near_value
+        self.threshold = float(threshold)
+        self.near_acting = False
+
+    def is_near(self, observation: np.ndarray) -> bool:
+        """Whether the near-goal agent acts on this flat observation."""
+        observation = np.asarray(observation, dtype=float)
+        return bool(self.near_value(observation[None])[0] >= self.threshold)
+
+    def __call__(self, state: np.ndarray, observation: np.ndarray) -> int:
+        if self.is_near(observation):
+            self.near_acting = True
+            return int(self.near(state))
+        if self.near_acting and callable(getattr(self.far, "reset", None)):
+            self.far.reset()
+        self.near_acting = False
+        return int(self.far(state))
