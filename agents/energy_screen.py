@@ -83,9 +83,20 @@ add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
 # Hand-over near the goal (lead 4's hold): dm_control's cartpole/balance recipe, fitted on
 # the same task, plans where its U is at least its CDs' at near_goal_steps steps.
 _BALANCE = dict(DM_CONTROL_DEFAULTS[("cartpole", "balance")])
-for _steps in (30, 60, 100):
+# The sampling planner aims at the near-goal agent's region (below the goal, above any U).
+add_variant("seg12_near45_to_region", "damped_ps_seg12", near_goal=_BALANCE,
+            near_goal_steps=45, planner_options=dict(to_region=True))
+# One change each to the near-goal agent of seg12_near45.
+for _name, _change in {"hold1": dict(hold=1), "cds50": dict(n_cds=50),
+                       "tail50": dict(tail=50)}.items():
+    add_variant(f"seg12_near45_{_name}", "damped_ps_seg12", near_goal={**_BALANCE, **_change},
+                near_goal_steps=45)
+for _steps in (30, 45, 60, 100):
     add_variant(f"seg12_near{_steps}", "damped_ps_seg12", near_goal=_BALANCE,
                 near_goal_steps=_steps)
+    # The near-goal agent's CDs 200 states long instead of 120.
+    add_variant(f"seg12_near{_steps}_len200", "damped_ps_seg12",
+                near_goal={**_BALANCE, "cd_length": 200}, near_goal_steps=_steps)
 
 
 _FIVE = {"actions": [[-1.0], [-0.5], [0.0], [0.5], [1.0]]}
@@ -99,6 +110,13 @@ VARIANTS["acro_damped_ps_seg12"] = ("dm_control/acrobot", "swingup", {},
                                     {**_DAMPED, **_PS, **_SEG12})
 VARIANTS["acro_damped_ps_10x8"] = ("dm_control/acrobot", "swingup", {},
                                    {**_DAMPED, **_PS, "planner_options": {"segment_steps": 10}})
+# The acrobot's near-goal agent: the cart-pole balance recipe's kind (random CDs from the goal,
+# a quadratic U, a 2-step look-ahead with a tail), on the acrobot.
+_ACRO_NEAR = dict(DM_CONTROL_DEFAULTS[("acrobot", "swingup")], n_cds=20, cd_length=120,
+                  cd_controller="random")
+for _steps in (30, 45):
+    add_variant(f"acro_seg12_near{_steps}", "acro_damped_ps_seg12", near_goal=_ACRO_NEAR,
+                near_goal_steps=_steps)
 VARIANTS["sparse_damped_ps_seg12"] = ("dm_control/cartpole", "swingup_sparse", {},
                                       {**_DAMPED, **_PS, **_SEG12})
 

@@ -5,7 +5,9 @@ ones; 'cem': per iteration) over the full horizon in one ``TransitionModel`` cal
 observations the planner needs and scores them with U; between replans the planner only reads
 its plan. This script prints the median microseconds of a replan, the same per control step
 (amortised over the ``replan`` option's steps), those of one bare ``mujoco.rollout`` call over the
-same branches (the floor: branch-steps x substeps ``mj_step`` calls in C), and the ratio.
+same branches (the floor: branch-steps x substeps ``mj_step`` calls in C), the ratio, and the
+mean time of a decision over a whole episode (every call of ``act_now``, a near-goal agent's
+turns included: the cost per control step as the agent runs).
 Targets (issue 16): <= 10 ms of planning per control step on one core at the cart-pole's
 100 Hz, and <= 2x the raw physics.
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 import warnings
 
 import mujoco
@@ -44,15 +47,18 @@ def measure(name: str, repeats: int, steps: int = 300, **overrides) -> dict[str,
     )
     agent = AIPoL(config).fit(env, seed=0)
     planner, model = agent._planner, agent._model
-    # States along the agent's own episode, where it replans.
+    # States along the agent's own episode where the sampling planner replans; the whole
+    # episode's decisions (a near-goal agent's turns included) timed one by one.
     env.reset()
-    states = []
-    for _ in range(steps):
-        if planner._since is None or planner._since >= planner.replan:
+    states, decisions = [], []
+    time_step = None
+    while time_step is None or not time_step.last():
+        if len(states) < steps and (planner._since is None or planner._since >= planner.replan):
             states.append(model.get_state())
-        time_step = env.step(agent.actions_[agent.act_now()])
-        if time_step.last():
-            break
+        started = time.perf_counter()
+        action = agent.act_now()
+        decisions.append(time.perf_counter() - started)
+        time_step = env.step(agent.actions_[action])
     cycle = iter(states * (repeats + 2))
 
     def replan():
@@ -91,6 +97,7 @@ def measure(name: str, repeats: int, steps: int = 300, **overrides) -> dict[str,
         "per_step_ms": replan_us / planner.replan / 1e3,
         "rollout_us": bare_us,
         "train_s": agent.fit_seconds_["total"],
+        "episode_ms": float(np.mean(decisions)) * 1e3,
     }
 
 
@@ -111,7 +118,7 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     print(
         f"{'task':<30} {'branches':>8} {'br-steps':>8} {'replan us':>10} {'ms/step':>8} "
-        f"{'rollout us':>10} {'/ rollout':>9} {'train s':>8}"
+        f"{'rollout us':>10} {'/ rollout':>9} {'train s':>8} {'episode ms/step':>15}"
     )
     with threadpool_limits(limits=1):
         for name in args.tasks:
@@ -119,7 +126,8 @@ def main() -> None:
             print(
                 f"{name:<30} {m['branches']:>8} {m['branch_steps']:>8} {m['replan_us']:>10.1f} "
                 f"{m['per_step_ms']:>8.3f} {m['rollout_us']:>10.1f} "
-                f"{m['replan_us'] / m['rollout_us']:>9.2f} {m['train_s']:>8.2f}"
+                f"{m['replan_us'] / m['rollout_us']:>9.2f} {m['train_s']:>8.2f} "
+                f"{m['episode_ms']:>15.2f}"
             )
 
 

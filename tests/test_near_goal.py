@@ -1,5 +1,7 @@
 """A near-goal agent (``AIPoLConfig.near_goal``): fitted beside the agent, acting near the goal."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from test_persistence_errors import _rewrite
@@ -109,9 +111,10 @@ def test_a_file_without_the_near_goal_ranker_is_refused(fitted, tmp_path):
         (dict(near_goal={"model_free": True}), "cannot set model_free"),
         (dict(near_goal={"near_goal": _BALANCE}), "cannot set near_goal"),
         (dict(near_goal={"tail": -1}), "near_goal: tail must be an integer >= 0"),
-        (dict(near_goal=[1]), "must be a dict of AIPoLConfig fields"),
+        (dict(near_goal=[1]), "must be None or a dict of AIPoLConfig fields"),
         (dict(near_goal_steps=5), "near_goal_steps=5 with near_goal=None"),
         (dict(model_free=True, near_goal=_BALANCE), "a model-free agent plans nothing"),
+        (dict(planner="sampling", planner_options={"to_region": True}), "no near-goal region"),
     ],
 )
 def test_bad_near_goal_configs_are_refused_by_name(values, words):
@@ -126,3 +129,17 @@ def test_the_constant_u_control_replaces_both_agents_u_but_not_where_the_near_on
     agent.set_pseudo_value(lambda rows: np.zeros(len(rows)))
     assert agent._near_threshold == threshold and agent._switch.is_near(goal)
     assert np.all(agent.near_goal_.pseudo_value(goal[None]) == 0.0)
+
+
+def test_the_sampling_planner_aims_at_the_near_goal_region_when_asked():
+    config = AIPoLConfig.for_domain(
+        "dm_control/cartpole", task="swingup", planner="sampling",
+        planner_options={"to_region": True, "sequences": 4, "segments": 2}, **_CONFIG,
+    )
+    agent = AIPoL(config).fit(_env(), seed=3)
+    goal = agent.near_goal_.counter_demonstrations_[0].observations[0]
+    agent.env.reset()  # the swing-up's start: the pole hanging
+    hanging = flat_observation(agent.env)
+    assert agent._planner.region(np.stack([goal, hanging])).tolist() == [True, False]
+    plain = AIPoL(dataclasses.replace(config, planner_options={"sequences": 4, "segments": 2}))
+    assert plain.fit(_env(), seed=3)._planner.region is None

@@ -49,6 +49,20 @@ def test_scores_rank_the_sequence_that_ends_faster(car):
     assert scores[0] > scores[1]
 
 
+def test_a_sequence_that_ends_in_the_region_outscores_a_better_u(car):
+    env, model = car
+    # U prefers speed forward; the region is the states moving backward.
+    policy = SamplingPolicy(model, _speed, _VELOCITY, segments=2, segment_steps=3,
+                            region=lambda observations: observations[:, 1] < 0)
+    forward, backward = np.full((1, 6), FORWARD), np.full((1, 6), BACKWARD)
+    scores = policy.scores(model.get_state(), np.concatenate([forward, backward]))
+    assert scores[1] > scores[0]
+    outside = SamplingPolicy(model, _speed, _VELOCITY, segments=2, segment_steps=3,
+                             region=lambda observations: np.zeros(len(observations), bool))
+    scores = outside.scores(model.get_state(), np.concatenate([forward, backward]))
+    assert scores[0] > scores[1]
+
+
 def test_the_plan_is_the_best_candidate(car):
     env, model = car
     policy = SamplingPolicy(model, _speed, _VELOCITY, sequences=30, segments=2, segment_steps=3,

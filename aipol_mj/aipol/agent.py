@@ -303,11 +303,15 @@ class AIPoL:
             if self._model is not None:
                 self._model.close()
             self._model = model_for(env, nthread=1)
+            near = getattr(self, "near_goal_", None)
+            region = None
+            if near is not None:
+                value, threshold = self._near_value, self._near_threshold
+                region = lambda observations: value(observations) >= threshold  # noqa: E731
             self._planner = build_planner(
                 self.config, self._model, self._u_scorer, self.features_, self.actions_,
-                self.noise_,
+                self.noise_, region,
             )
-            near = getattr(self, "near_goal_", None)
             if near is not None:
                 near.bind(env)
                 self._switch = NearGoalSwitch(

@@ -26,7 +26,7 @@ from aipol_mj.aipol.dissipation import DAMPING_MODES
 from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.aipol.feature_maps import FEATURE_MAPS
 from aipol_mj.aipol.features import FEATURE_UNITS
-from aipol_mj.aipol.params import Flag, Integer, Options, Real, Text, check_table
+from aipol_mj.aipol.params import Fields, Flag, Integer, Options, Real, Text, check_table
 from aipol_mj.aipol.planners import PLANNERS, noise_horizon, planner_entry
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
@@ -168,6 +168,7 @@ CONSTRAINTS = {
     "tail": Integer(0),
     "tail_top": Integer(0),
     "noise_samples": Integer(0),
+    "near_goal": Fields("AIPoLConfig fields"),
     "near_goal_steps": Integer(0),
     "q_constraints": Integer(1),
     "q_C": Real(),
@@ -331,6 +332,9 @@ class AIPoLConfig:
             entry.check(entry.parameters(self))
         if self.near_goal is not None:
             self.near_goal_config()
+        elif options.get("to_region"):
+            raise ValueError("planner_options to_region=True with near_goal=None: no near-goal "
+                             "region to reach; set near_goal or drop to_region.")
         if self.model_free and self.q_episode_length < self.q_horizon + self.q_tail + 1:
             raise ValueError(
                 f"q_episode_length must be an integer >= {self.q_horizon + self.q_tail + 1} "
@@ -345,8 +349,6 @@ class AIPoLConfig:
         values = self.near_goal
         if values is None:
             return None
-        if not isinstance(values, dict) or not all(isinstance(k, str) for k in values):
-            raise ValueError(f"near_goal must be a dict of AIPoLConfig fields, got {values!r}.")
         for name, why in (("near_goal", "one hand-over"), ("model_free", "it plans")):
             if values.get(name, getattr(AIPoLConfig, name)) not in (None, False):
                 raise ValueError(f"near_goal cannot set {name}={values[name]!r} ({why}).")

@@ -99,7 +99,21 @@ class Text:
             raise ValueError(f"{name} must be {self.what} (str), got {value!r}.")
 
 
-Constraint = Integer | Real | Options | Flag | Text
+@dataclasses.dataclass(frozen=True)
+class Fields:
+    """None, or a dict whose keys are names (str); its owner checks the values."""
+
+    what: str
+
+    def check(self, name: str, value: Any) -> None:
+        if value is not None and (
+            not isinstance(value, dict) or not all(isinstance(k, str) for k in value)
+        ):
+            shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:37]}..."
+            raise ValueError(f"{name} must be None or a dict of {self.what}, got {shown}.")
+
+
+Constraint = Integer | Real | Options | Flag | Text | Fields
 
 
 def check_table(table: Mapping[str, Constraint], values: Mapping[str, Any]) -> None:

@@ -7,7 +7,7 @@ every planner but the one it names (``AIPoLConfig``'s cross-field check).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -62,6 +62,7 @@ PLANNERS: dict[str, PlannerEntry] = {
             "mutations": (16, params.Integer(0)),
             "iterations": (1, params.Integer(1)),
             "along": (0.0, params.Real(0.0, closed=True)),
+            "to_region": (False, params.Flag()),
             "seed": (0, params.Integer(0)),
         },
         noise=False,  # it plans on the noise-free model
@@ -83,15 +84,17 @@ def build_planner(
     features: StateFeatures,
     actions: np.ndarray,
     noise: np.ndarray | None,
+    region: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> Planner:
-    """``config.planner`` (an ``AIPoLConfig``'s) built on this problem."""
+    """``config.planner`` (an ``AIPoLConfig``'s) built on this problem (``region``: see
+    `PlanningProblem`)."""
     try:
         neutral = neutral_action(actions)
     except ValueError:  # no all-zero action: a planner that needs one says so
         neutral = None
     entry = planner_entry(config.planner)
     return entry.build(PlanningProblem(
-        model, value, features, actions, neutral, noise, entry.parameters(config)
+        model, value, features, actions, neutral, noise, entry.parameters(config), region
     ))
 
 

@@ -43,6 +43,9 @@ class PlanningProblem:
       neutral: Index of its all-zero row (the neutral action), or None.
       noise: Eq. 6's fixed draws of the task noise (k, horizon, noise_dim), or None.
       params: The planner's parameters: its ``fields`` of the config and its options.
+      region: Flat observations (B, obs_dim) -> (B,) bool: states to reach (a near-goal
+        agent's, `aipol_mj.aipol.near_goal`), which a planner that can may rank above U and
+        below the goal; None: none.
     """
 
     model: TransitionModel
@@ -52,6 +55,7 @@ class PlanningProblem:
     neutral: int | None
     noise: np.ndarray | None
     params: Mapping[str, Any]
+    region: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -63,6 +63,8 @@ class SamplingPolicy:
       iterations: Batches per replan for 'cem' (1 for 'sampling').
       elites: Best sequences that update the 'cem' distribution.
       along: Weight of the mean U at the segment ends, added to U at the end (0: the end only).
+      region: Flat observations -> bool, states to reach (a near-goal agent's): a sequence
+        that ends in it outscores any that does not, below the goal; None: U alone.
       initial_action: The action of the first plan (default: the neutral one, else 0).
       seed: Seeds the sampler at every new episode.
     """
@@ -81,6 +83,7 @@ class SamplingPolicy:
         iterations: int = 1,
         elites: int = 8,
         along: float = 0.0,
+        region=None,
         initial_action: int | None = None,
         seed: int = 0,
     ) -> None:
@@ -102,6 +105,7 @@ class SamplingPolicy:
         if isinstance(along, bool) or not (isinstance(along, (int, float)) and along >= 0):
             raise ValueError(f"along must be a number >= 0, got {along!r}.")
         self.along = float(along)
+        self.region = region
         self.model = model
         self.value = value
         self.features = features
@@ -185,9 +189,12 @@ class SamplingPolicy:
             along = self.value(self.features(ends.reshape(-1, ends.shape[-1])))
             u = u + self.along * along.reshape(len(candidates), -1).mean(axis=1)
         goal, failed = prediction.goal_reached, prediction.failed
-        if goal[:, -1].any() or failed[:, -1].any():
+        inside = None if self.region is None else np.asarray(self.region(observations[:, -1]))
+        if goal[:, -1].any() or failed[:, -1].any() or (inside is not None and inside.any()):
             low = u.min()
             u = (u - low) / (u.max() - low + 1.0)  # in [0, 1)
+            if inside is not None:
+                u = u + inside  # in the region: above any U, below any goal
             # Integers above U's [0, 1): a goal one step earlier outscores any U.
             steps = goal.shape[1]
             early = steps - np.argmax(goal, axis=1)
@@ -262,6 +269,7 @@ class SamplingPolicy:
             method=p["method"],
             iterations=p["iterations"],
             along=p["along"],
+            region=problem.region if p["to_region"] else None,
             initial_action=problem.neutral if problem.neutral is not None else 0,
             seed=p["seed"],
         )
