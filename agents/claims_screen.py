@@ -69,6 +69,8 @@ BICYCLE: dict[str, dict] = {
     # For the MuJoCo bicycle: one random action then 10 neutral, the trace of the one-step
     # look-ahead with a 10-step tail that balanced it best model-based (7/10, DEVIATIONS).
     "free_orqm_c20000_q_tail_10": dict(_ORQM, q_constraints=20_000, q_tail=10),
+    # From today's default (free_orqm_constraints_20000): every constraint that passes.
+    "free_orqm_constraints_40000": dict(_ORQM, q_constraints=40_000),
     # Two changes: 20,000 constraints from 300,000 transitions.
     "free_orqm_c20000_t300000": dict(_ORQM, q_constraints=20_000, q_transitions=300_000),
     # Ablations of free_one_random_quadratic_mirror: Sec. 4.3's two random actions; one

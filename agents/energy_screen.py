@@ -25,11 +25,22 @@ import numpy as np
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.experiments.evaluation import constant_pseudo_value
 from aipol_mj.suite.environment import seed_task
 
 RECORD = Path("docs/energy_runs.jsonl")
+# dm_control's recipes as they were when this screen began: every variant is an override of
+# these, whatever the task's defaults are now.
+_NEAR_EQUILIBRIUM = dict(cd_start="target", cd_mirror=True, u_features="quadratic", u_C=1.0,
+                         lookahead=2, hold=2, tail=30, tail_top=1)
+_SWINGUP_BEFORE = dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral",
+                       u_features="rbf", u_gamma=30.0)
+_RECORDS_BEFORE = {
+    ("dm_control/cartpole", "swingup"): _SWINGUP_BEFORE,
+    ("dm_control/cartpole", "swingup_sparse"): _SWINGUP_BEFORE,
+    ("dm_control/acrobot", "swingup"): dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=300,
+                                            cd_controller="neutral"),
+}
 OPTIMUM = False  # --optimum: CarOptimum's bang-bang search for every car run
 _DAMPED = dict(cd_damping=0.02, cd_slide_damping=0.2)
 _PS = dict(planner="sampling")
@@ -82,7 +93,7 @@ add_variant("undamped_ps_unknown", "ps_undamped", u_unknown=30.0)
 
 # Hand-over near the goal (lead 4's hold): dm_control's cartpole/balance recipe, fitted on
 # the same task, plans where its U is at least its CDs' at near_goal_steps steps.
-_BALANCE = dict(DM_CONTROL_DEFAULTS[("cartpole", "balance")])
+_BALANCE = dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random")
 # The sampling planner aims at the near-goal agent's region (below the goal, above any U).
 add_variant("seg12_near45_to_region", "damped_ps_seg12", near_goal=_BALANCE,
             near_goal_steps=45, planner_options=dict(to_region=True))
@@ -91,6 +102,10 @@ for _name, _change in {"hold1": dict(hold=1), "cds50": dict(n_cds=50),
                        "tail50": dict(tail=50)}.items():
     add_variant(f"seg12_near45_{_name}", "damped_ps_seg12", near_goal={**_BALANCE, **_change},
                 near_goal_steps=45)
+# The cart-pole's recipe on the sparse task (AIPoL reads no reward: the same problem).
+_NEAR45_TAIL50 = VARIANTS["seg12_near45_tail50"][3]
+VARIANTS["sparse_seg12_near45_tail50"] = ("dm_control/cartpole", "swingup_sparse", {},
+                                          _NEAR45_TAIL50)
 for _steps in (30, 45, 60, 100):
     add_variant(f"seg12_near{_steps}", "damped_ps_seg12", near_goal=_BALANCE,
                 near_goal_steps=_steps)
@@ -112,8 +127,7 @@ VARIANTS["acro_damped_ps_10x8"] = ("dm_control/acrobot", "swingup", {},
                                    {**_DAMPED, **_PS, "planner_options": {"segment_steps": 10}})
 # The acrobot's near-goal agent: the cart-pole balance recipe's kind (random CDs from the goal,
 # a quadratic U, a 2-step look-ahead with a tail), on the acrobot.
-_ACRO_NEAR = dict(DM_CONTROL_DEFAULTS[("acrobot", "swingup")], n_cds=20, cd_length=120,
-                  cd_controller="random")
+_ACRO_NEAR = dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random")
 for _steps in (30, 45):
     add_variant(f"acro_seg12_near{_steps}", "acro_damped_ps_seg12", near_goal=_ACRO_NEAR,
                 near_goal_steps=_steps)
@@ -165,7 +179,9 @@ def parse_seeds(text: str) -> list[int]:
 def run(variant: str, seed: int, control: bool) -> dict:
     domain, task, task_kwargs, overrides = VARIANTS[variant]
     env = suite.load(domain, task, task_kwargs={"random": seed, **task_kwargs})
-    if domain.startswith("dm_control/"):
+    if (domain, task) in _RECORDS_BEFORE:
+        config = AIPoLConfig.from_record(_RECORDS_BEFORE[(domain, task)], **overrides)
+    elif domain.startswith("dm_control/"):
         config = AIPoLConfig.for_domain(domain, task=task, **overrides)
     else:
         config = AIPoLConfig.for_domain(domain, **overrides)

@@ -396,11 +396,19 @@ class AIPoLConfig:
         record = defaults_of(domain, task)
         if paper and not record.table_1:
             raise ValueError("The paper has no values for dm_control's tasks; drop paper.")
-        unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(cls)})
+        values = {**record.table_1, **record.text, **({} if paper else record.package)}
+        return cls.from_record(values, **overrides)
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, Any], **overrides: Any) -> AIPoLConfig:
+        """A recipe's fields (``record``, e.g. a `Defaults` record's) with ``overrides``
+        applied; the record's fields that the overrides make the agent ignore are dropped
+        (a record's defaults yield to what is asked), the overrides never are."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted((set(overrides) | set(record)) - names)
         if unknown:
             raise ValueError(f"Unknown AIPoLConfig fields {unknown}.")
-        values = {**record.table_1, **record.text, **({} if paper else record.package)}
-        return cls(**_without_ignored(values, overrides))
+        return cls(**_without_ignored(dict(record), overrides))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -2,12 +2,14 @@
 
 Read by ``AIPoLConfig.for_domain(domain, task=task)``, keyed as the tasks' recipes
 (``aipol_mj.suite.dm_control_tasks.RECIPES``). The paper has no values for these tasks; each
-recipe is the one measured best in a screen, confirmed over 10 runs by
-``agents/dm_control_tasks.py``. The screen and its figures: ``docs/dm_control.md``.
+recipe is the one measured best in a screen, confirmed over 10 runs on seeds not screened:
+the balance and the pendulum by ``agents/dm_control_tasks.py`` (``docs/dm_control.md``), the
+cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md``).
 """
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 # Near an unstable equilibrium: mirrored CDs from the target and a quadratic (LQR-like) U;
@@ -24,25 +26,34 @@ _NEAR_EQUILIBRIUM: dict[str, Any] = dict(
     tail_top=1,
 )
 
+_BALANCE = dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random")
+
+# Where energy is conserved (docs/energy.md): neutral CDs from the target in a copy of the
+# physics with added joint damping, so that their time order follows the energy, and a
+# receding-horizon sampling planner that reads U at the end of 0.72 s of held actions.
+_SWING = dict(
+    n_cds=20, cd_length=300, cd_start="target", cd_controller="neutral", cd_mirror=True,
+    cd_damping=0.02, cd_slide_damping=0.2, planner="sampling",
+    planner_options={"segments": 12},
+)
+
 #: (domain, task) of dm_control, as ``RECIPES`` keys them -> AIPoLConfig fields.
 DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
-    ("cartpole", "balance"): dict(
-        _NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random"
-    ),
+    ("cartpole", "balance"): _BALANCE,
+    # The swing-up hands over to the balance recipe (with a 50-step tail) where that one's U
+    # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.near_goal).
     ("cartpole", "swingup"): dict(
-        _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral",
-        u_features="rbf", u_gamma=30.0,
+        _SWING, u_features="rbf", u_gamma=30.0, u_C=1.0,
+        near_goal=dict(_BALANCE, tail=50), near_goal_steps=45,
     ),
     ("pendulum", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
-    ("acrobot", "swingup"): dict(
-        _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
-    ),
+    ("acrobot", "swingup"): dict(_SWING, u_features="quadratic", u_C=1.0),
 }
 # The sparse variants: the dense variant's recipe (AIPoL ignores the reward).
 DM_CONTROL_DEFAULTS.update(
-    {(domain, f"{task}_sparse"): dict(DM_CONTROL_DEFAULTS[(domain, task)])
+    {(domain, f"{task}_sparse"): copy.deepcopy(DM_CONTROL_DEFAULTS[(domain, task)])
      for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
                           ("acrobot", "swingup"))}
 )
