@@ -102,6 +102,15 @@ for _name, _change in {"hold1": dict(hold=1), "cds50": dict(n_cds=50),
                        "tail50": dict(tail=50)}.items():
     add_variant(f"seg12_near45_{_name}", "damped_ps_seg12", near_goal={**_BALANCE, **_change},
                 near_goal_steps=45)
+# U floored away from every CD state (lead 4): confirmation seed 1002's U drove the cart off.
+add_variant("seg12_near45_tail50_unknown", "seg12_near45_tail50", u_unknown=30.0)
+add_variant("seg12_near45_tail50_unknown10", "seg12_near45_tail50", u_unknown=10.0)
+add_variant("seg12_near45_tail50_unknown3", "seg12_near45_tail50", u_unknown=3.0)
+VARIANTS["sparse_seg12_near45_tail50_unknown3"] = (
+    "dm_control/cartpole", "swingup_sparse", {}, VARIANTS["seg12_near45_tail50_unknown3"][3])
+# Fewer branches per replan (41 instead of 65) for the cost.
+add_variant("seg12_near45_tail50_lean", "seg12_near45_tail50_unknown3",
+            planner_options=dict(sequences=32, mutations=8))
 # The cart-pole's recipe on the sparse task (AIPoL reads no reward: the same problem).
 _NEAR45_TAIL50 = VARIANTS["seg12_near45_tail50"][3]
 VARIANTS["sparse_seg12_near45_tail50"] = ("dm_control/cartpole", "swingup_sparse", {},

@@ -41,9 +41,11 @@ _SWING = dict(
 DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("cartpole", "balance"): _BALANCE,
     # The swing-up hands over to the balance recipe (with a 50-step tail) where that one's U
-    # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.near_goal).
+    # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.near_goal); U
+    # falls to its lowest CD score away from the CDs (u_unknown), so no plan drives the cart
+    # off to where U extrapolates.
     ("cartpole", "swingup"): dict(
-        _SWING, u_features="rbf", u_gamma=30.0, u_C=1.0,
+        _SWING, u_features="rbf", u_gamma=30.0, u_C=1.0, u_unknown=3.0,
         near_goal=dict(_BALANCE, tail=50), near_goal_steps=45,
     ),
     ("pendulum", "swingup"): dict(
