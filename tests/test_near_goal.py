@@ -9,7 +9,7 @@ from test_persistence_errors import _rewrite
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_threshold
-from aipol_mj.suite.environment import flat_observation
+from aipol_mj.suite.environment import flat_observation, seed_task
 
 # Small CDs keep the fits fast: a swing-up agent (greedy, 2 CDs) over a balance recipe.
 _BALANCE = dict(
@@ -31,6 +31,7 @@ def fitted():
 
 
 def _actions(agent, env, steps=25):
+    seed_task(env, 0)  # the same start, however often env was reset before
     env.reset()
     actions = []
     for _ in range(steps):
