@@ -51,7 +51,7 @@ _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
 #: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle').
 BICYCLE: dict[str, dict] = {
     "defaults": {},
-    "free_defaults": dict(model_free=True),  # today's default Q (free_orqm_constraints_20000)
+    "free_defaults": dict(model_free=True),  # the default Q (free_orqm_constraints_40000)
     "free": dict(_MAIN_Q),
     "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),
     # One change each from free_q_gamma_10.

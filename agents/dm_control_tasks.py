@@ -45,12 +45,14 @@ def run(domain: str, task: str, seed: int, constant_u: bool = False) -> dict:
         total += time_step.reward
         decisions += 1
     ended = time.perf_counter()
-    cd_steps = sum(len(cd) - 1 for cd in agent.counter_demonstrations_)
+    # A near-goal agent's CDs and model queries count too.
+    agents = [agent] + ([agent.near_goal_] if agent.near_goal_ is not None else [])
+    cd_steps = sum(len(cd) - 1 for a in agents for cd in a.counter_demonstrations_)
     return {
         "seed": seed,
         "return": total,
         "cd_steps": cd_steps,
-        "model_steps": agent.transition_model.predicted_steps,
+        "model_steps": sum(a.transition_model.predicted_steps for a in agents),
         "train_s": trained - started,
         "episode_s": ended - trained,
         "decision_ms": (ended - trained) / decisions * 1e3,

@@ -75,7 +75,7 @@ DEFAULTS: dict[str, Defaults] = {
         package=dict(
             cd_length=1000, cd_start="target", u_features="quadratic", cd_mirror=True,
             tail=10, tail_top=1, q_transitions=100_000, q_horizon=1, q_tail=11,
-            q_features="quadratic", q_mirror=True, q_constraints=20_000,
+            q_features="quadratic", q_mirror=True, q_constraints=40_000,
         ),
     ),
     "pendulum": Defaults(
@@ -116,7 +116,7 @@ DEVIATIONS: dict[str, dict[str, str]] = {
         "q_tail": "11 (model-free): each trace is one random action then 11 neutral ones.",
         "q_features": "'quadratic' (model-free): Q a quadratic form, balances more, fits faster.",
         "q_mirror": "True (model-free): Q's constraints mirrored, state and action together.",
-        "q_constraints": "20,000 instead of 5,000 (model-free): about half of those that pass.",
+        "q_constraints": "40,000 instead of 5,000 (model-free): about all of those that pass.",
     },
     "pendulum": {
         "tail": "20 instead of none: a branch that passes the top too fast scores where it falls.",
