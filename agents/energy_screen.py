@@ -137,6 +137,9 @@ VARIANTS["acro_damped_ps_10x8"] = ("dm_control/acrobot", "swingup", {},
 # The acrobot's near-goal agent: the cart-pole balance recipe's kind (random CDs from the goal,
 # a quadratic U, a 2-step look-ahead with a tail), on the acrobot.
 _ACRO_NEAR = dict(_NEAR_EQUILIBRIUM, n_cds=20, cd_length=120, cd_controller="random")
+add_variant("acro_seg12_x10", "acro_damped_ps_seg12", planner_options=dict(segment_steps=10))
+add_variant("acro_seg12_unknown3", "acro_damped_ps_seg12", u_unknown=3.0)
+add_variant("acro_seg12_x15", "acro_damped_ps_seg12", planner_options=dict(segment_steps=15))
 for _steps in (30, 45):
     add_variant(f"acro_seg12_near{_steps}", "acro_damped_ps_seg12", near_goal=_ACRO_NEAR,
                 near_goal_steps=_steps)
@@ -173,6 +176,9 @@ for _friction in np.round(np.linspace(0.0, 0.02, 9), 4).tolist():
         # car's defaults since this screen.
         "below_g01_greedy": _BELOW,
         "below_g01_free": {**_BELOW, "model_free": True},
+        # The damping rule with Table 1's U width, model-free.
+        "below_free": {"cd_slide_damping": 0.5, "cd_damping_mode": "add_below",
+                       "model_free": True},
         "free": {"model_free": True},
     }.items():
         VARIANTS[f"{_tag}_{_name}"] = (*_car, {**_CAR_BEFORE, **_changes})

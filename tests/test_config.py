@@ -85,3 +85,14 @@ def test_dm_control_defaults_need_their_task():
         AIPoLConfig.for_domain("dm_control/pendulum")
     with pytest.raises(ValueError, match="no values"):
         AIPoLConfig.for_domain("dm_control/pendulum", task="swingup", paper=True)
+
+
+def test_a_domain_record_holds_values_for_the_model_free_agent_alone():
+    based = AIPoLConfig.for_domain("mountain_car")
+    free = AIPoLConfig.for_domain("mountain_car", model_free=True)
+    assert (based.u_gamma, based.cd_slide_damping, based.cd_damping_mode) == (
+        0.01, 0.5, "add_below")
+    # pi_Q keeps Table 1's U; an override still wins.
+    assert (free.u_gamma, free.cd_slide_damping, free.cd_damping_mode) == (1e-3, 0.0, "add")
+    assert AIPoLConfig.for_domain("mountain_car", model_free=True, u_gamma=0.05).u_gamma == 0.05
+    assert AIPoLConfig.for_domain("mountain_car", model_free=True, paper=True).u_gamma == 1e-3

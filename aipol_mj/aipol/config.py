@@ -46,11 +46,13 @@ class Defaults:
       table_1: The paper's Table 1 values (and the eta of Sec. 4.2-4.3), verbatim.
       text: Settings outside Table 1 (the paper gives them in the text, or not at all).
       package: This package's own values, each a ``DEVIATIONS`` entry where Table 1 has one.
+      model_free: Values over ``package`` for a model-free agent only.
     """
 
     table_1: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     text: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     package: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    model_free: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 DEFAULTS: dict[str, Defaults] = {
@@ -63,6 +65,8 @@ DEFAULTS: dict[str, Defaults] = {
         package=dict(
             q_gamma=0.03, u_gamma=0.01, cd_slide_damping=0.5, cd_damping_mode="add_below"
         ),
+        # pi_Q keeps Table 1's U: the damped CDs help it at friction 0 only (docs/energy.md).
+        model_free=dict(u_gamma=1e-3, cd_slide_damping=0.0, cd_damping_mode="add"),
     ),
     "bicycle": Defaults(
         table_1=dict(
@@ -100,8 +104,8 @@ _SEE = "docs/deviations.md"
 DEVIATIONS: dict[str, dict[str, str]] = {
     "mountain_car": {
         "q_gamma": "0.03 instead of 1e-3: 1e-3 leaves Q almost constant in the action.",
-        "u_gamma": "0.01 instead of 1e-3: with damped CDs, the goal sooner at low friction.",
-        "cd_slide_damping": "0.5 (friction 0.01's) added to the CDs' physics below friction 0.01.",
+        "u_gamma": "0.01 instead of 1e-3 (model-based): with damped CDs, the goal at low friction.",
+        "cd_slide_damping": "0.5 (model-based): friction 0.01's damping, added below 0.01.",
         "cd_damping_mode": "'add_below': at friction >= 0.01 the CDs run in the car's own physics.",
     },
     "bicycle": {
@@ -396,7 +400,11 @@ class AIPoLConfig:
         record = defaults_of(domain, task)
         if paper and not record.table_1:
             raise ValueError("The paper has no values for dm_control's tasks; drop paper.")
-        values = {**record.table_1, **record.text, **({} if paper else record.package)}
+        values = {**record.table_1, **record.text}
+        if not paper:
+            values.update(record.package)
+            if overrides.get("model_free") is True:
+                values.update(record.model_free)
         return cls.from_record(values, **overrides)
 
     @classmethod
