@@ -51,6 +51,9 @@ _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
 #: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle').
 BICYCLE: dict[str, dict] = {
     "defaults": {},
+    # Low speeds, where the weave grows faster: the tail 20 steps, or a 3-step look-ahead.
+    "tail_20": dict(tail=20),
+    "lookahead_3": dict(lookahead=3),
     "free_defaults": dict(model_free=True),  # the default Q (free_orqm_constraints_40000)
     "free": dict(_MAIN_Q),
     "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),

@@ -51,7 +51,11 @@ DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
     ("pendulum", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
-    ("acrobot", "swingup"): dict(_SWING, u_features="quadratic", u_C=1.0),
+    # The acrobot pumps slower: segments of 10 steps (a 1.2 s horizon).
+    ("acrobot", "swingup"): dict(
+        _SWING, u_features="quadratic", u_C=1.0,
+        planner_options={"segments": 12, "segment_steps": 10},
+    ),
 }
 # The sparse variants: the dense variant's recipe (AIPoL ignores the reward).
 DM_CONTROL_DEFAULTS.update(
