@@ -112,6 +112,8 @@ class AIPoL:
       counter_demonstrations_: The CDs U was fitted on.
       q_constraints_available_: Constraints that passed Eq. 12-13 (model-free only).
       fit_seconds_: Wall time of each stage of `fit`.
+      near_goal_: The near-goal agent (``config.near_goal``, `aipol_mj.aipol.near_goal`), or
+        None.
     """
 
     def __init__(self, config: AIPoLConfig | None = None) -> None:
@@ -146,7 +148,8 @@ class AIPoL:
 
     def _fit(self, env: control.Environment, seed: int) -> AIPoL:
         cfg = self.config
-        # The first five seeds are those of agents fitted before the near-goal agent.
+        # generate_state(6) begins with generate_state(5): the near-goal agent's seed is new,
+        # the others are what they were before it, so earlier runs replay unchanged.
         cd_seed, u_seed, trace_seed, q_seed, noise_seed, near_seed = (
             int(s) for s in np.random.SeedSequence(seed).generate_state(6)
         )
