@@ -96,3 +96,15 @@ def test_a_domain_record_holds_values_for_the_model_free_agent_alone():
     assert (free.u_gamma, free.cd_slide_damping, free.cd_damping_mode) == (1e-3, 0.0, "add")
     assert AIPoLConfig.for_domain("mountain_car", model_free=True, u_gamma=0.05).u_gamma == 0.05
     assert AIPoLConfig.for_domain("mountain_car", model_free=True, paper=True).u_gamma == 1e-3
+
+
+def test_from_record_lets_the_records_ignored_fields_yield_to_the_overrides():
+    record = {"lookahead": 2, "tail": 3, "tail_top": 1}
+    config = AIPoLConfig.from_record(record, planner="sampling")
+    assert (config.planner, config.lookahead, config.tail) == ("sampling", 1, 0)
+    assert AIPoLConfig.from_record(record) == AIPoLConfig(**record)
+    with pytest.raises(ValueError, match="Unknown AIPoLConfig fields"):
+        AIPoLConfig.from_record({"lookahed": 2})
+    assert AIPoLConfig.from_record(record, tail=0).tail_top == 0  # the record's yields
+    with pytest.raises(ValueError, match="tail_top=1 with tail=0"):
+        AIPoLConfig.from_record({"tail": 3}, tail=0, tail_top=1)  # an override never does
