@@ -447,7 +447,7 @@ _SUMMARY_LABELS = {
 }
 
 
-def _key_value(text: str) -> tuple[str, Any]:
+def key_value(text: str) -> tuple[str, Any]:
     """KEY=VALUE with VALUE read as JSON when it parses (numbers, true/false), else a string."""
     key, separator, value = text.partition("=")
     if not separator or not key:
@@ -471,7 +471,7 @@ def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
     parser.add_argument(
         "--set",
         dest="overrides",
-        type=_key_value,
+        type=key_value,
         action="append",
         default=[],
         metavar="FIELD=VALUE",
@@ -480,7 +480,7 @@ def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
     parser.add_argument(
         "--task-kwarg",
         dest="task_kwargs",
-        type=_key_value,
+        type=key_value,
         action="append",
         default=[],
         metavar="KEY=VALUE",

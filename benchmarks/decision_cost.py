@@ -16,7 +16,6 @@ microseconds of a decision, of the same number of bare ``mj_step`` calls, and of
 from __future__ import annotations
 
 import argparse
-import json
 import warnings
 
 import mujoco
@@ -27,6 +26,7 @@ from timing import median_us
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
+from aipol_mj.cli import key_value
 
 TASKS = {
     "mountain_car": ("mountain_car", "climb"),
@@ -105,16 +105,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     suite_domains = ["mountain_car", "pendulum", "bicycle"]
     parser.add_argument("--domains", nargs="+", default=suite_domains, choices=list(TASKS))
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", type=key_value,
                         help="AIPoLConfig overrides, e.g. lookahead=2 tail=10")
     args = parser.parse_args()
-    overrides = {}
-    for item in args.set:
-        field, _, value = item.partition("=")
-        try:  # numbers and true/false as JSON, anything else as a string
-            overrides[field] = json.loads(value)
-        except ValueError:
-            overrides[field] = value
+    overrides = dict(args.set)
     warnings.filterwarnings("ignore")
     print(
         f"{'domain':<28} {'branches':>8} {'mj_steps':>8} {'decision us':>12} "

@@ -18,7 +18,6 @@ Targets (issue 16): <= 10 ms of planning per control step on one core at the car
 from __future__ import annotations
 
 import argparse
-import json
 import time
 import warnings
 
@@ -30,6 +29,7 @@ from timing import median_us
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.cli import key_value
 
 _INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -105,16 +105,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--tasks", nargs="+", default=["dm_control/cartpole:swingup"])
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", type=key_value,
                         help='AIPoLConfig overrides, e.g. planner_options={"sequences": 96}')
     args = parser.parse_args()
-    overrides = {}
-    for item in args.set:
-        field, _, value = item.partition("=")
-        try:
-            overrides[field] = json.loads(value)
-        except ValueError:
-            overrides[field] = value
+    overrides = dict(args.set)
     warnings.filterwarnings("ignore")
     print(
         f"{'task':<30} {'branches':>8} {'br-steps':>8} {'replan us':>10} {'ms/step':>8} "

@@ -8,7 +8,7 @@ from test_persistence_errors import _rewrite
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_threshold
+from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
 from aipol_mj.suite.environment import flat_observation, seed_task
 
 # Small CDs keep the fits fast: a swing-up agent (greedy, 2 CDs) over a balance recipe.
@@ -70,7 +70,7 @@ def test_the_switch_resets_a_planner_with_a_plan_when_it_takes_over_again():
         def reset(self):
             calls.append("reset")
 
-    switch = NearGoalSwitch(Far(), lambda state: 1, lambda obs: obs[:, 0], threshold=0.5)
+    switch = NearGoalSwitch(Far(), lambda state: 1, near_goal_region(lambda obs: obs[:, 0], 0.5))
     picked = [switch(None, np.array([x])) for x in (0.0, 1.0, 1.0, 0.0, 0.0)]
     assert picked == [0, 1, 1, 0, 0]
     assert calls == ["far", "reset", "far", "far"]

@@ -53,7 +53,7 @@ from aipol_mj.aipol.counterdemo import (
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_threshold
+from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
 from aipol_mj.aipol.planners import Planner, build_planner, noise_horizon
 from aipol_mj.aipol.policies import QGreedyPolicy, noise_draws
 from aipol_mj.aipol.pseudo_q import (
@@ -283,10 +283,14 @@ class AIPoL:
         if near is not None:
             # The fitted U of the near-goal agent decides where it acts, whatever U it plans on.
             fitted, features = near._u_scorer, near.features_
-            self._near_value = lambda observations: fitted(features(observations))
+
+            def value(observations):
+                return fitted(features(observations))
+
             self._near_threshold = near_goal_threshold(
-                self._near_value, near.counter_demonstrations_, self.config.near_goal_steps
+                value, near.counter_demonstrations_, self.config.near_goal_steps
             )
+            self._near_region = near_goal_region(value, self._near_threshold)
 
     # Acting --------------------------------------------------------------------------------
 
@@ -307,19 +311,15 @@ class AIPoL:
                 self._model.close()
             self._model = model_for(env, nthread=1)
             near = getattr(self, "near_goal_", None)
-            region = None
-            if near is not None:
-                value, threshold = self._near_value, self._near_threshold
-                region = lambda observations: value(observations) >= threshold  # noqa: E731
+            region = None if near is None else self._near_region
             self._planner = build_planner(
                 self.config, self._model, self._u_scorer, self.features_, self.actions_,
                 self.noise_, region,
             )
             if near is not None:
-                near.bind(env)
-                self._switch = NearGoalSwitch(
-                    self._planner, near._planner, self._near_value, self._near_threshold
-                )
+                if near.env is not env:  # fit already bound it to this env
+                    near.bind(env)
+                self._switch = NearGoalSwitch(self._planner, near._planner, region)
         return self
 
     def set_pseudo_value(self, value) -> AIPoL:
@@ -378,13 +378,9 @@ class AIPoL:
         if self.config.model_free:
             return self._q_policy(flat_observation(self._bound_env()))
         env = self._bound_env()
-        return self._decide(self._model.get_state(), flat_observation(env))
-
-    def _decide(self, state: np.ndarray, observation: np.ndarray) -> int:
-        """pi_U: the planner, or with a near-goal agent the `NearGoalSwitch` of both."""
-        if self._switch is not None:
-            return self._switch(state, observation)
-        return self._planner(state)
+        if self._switch is None:  # only the switch reads the observation
+            return self._planner(self._model.get_state())
+        return self._switch(self._model.get_state(), flat_observation(env))
 
     def act(
         self,
@@ -403,7 +399,10 @@ class AIPoL:
             return self._q_policy(observation)
         if state is not None:
             self._bound_env()
-            return self._decide(np.asarray(state, dtype=float), observation)
+            state = np.asarray(state, dtype=float)
+            if self._switch is None:
+                return self._planner(state)
+            return self._switch(state, observation)
         current = flat_observation(self._bound_env())
         if current.shape != observation.shape or not np.allclose(current, observation):
             raise ValueError(

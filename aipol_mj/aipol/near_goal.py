@@ -32,8 +32,16 @@ def near_goal_threshold(
     return float(np.median(value(states)))
 
 
+def near_goal_region(
+    value: Callable[[np.ndarray], np.ndarray], threshold: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    """Flat observations (B, obs_dim) -> (B,) bool: ``value(observations) >= threshold``."""
+    threshold = float(threshold)
+    return lambda observations: value(observations) >= threshold
+
+
 class NearGoalSwitch:
-    """pi_U of two agents: ``near`` where ``near_value(observation) >= threshold``, else ``far``.
+    """pi_U of two agents: ``near`` where ``region`` holds the observation, else ``far``.
 
     A planner that keeps a plan between calls (the sampling planner) is reset when it takes
     over again, since its plan is as old as the near agent's turn.
@@ -41,25 +49,19 @@ class NearGoalSwitch:
     Args:
       far: The agent's own planner (state -> action index).
       near: The near-goal agent's planner, on the same transition model's states.
-      near_value: The near-goal agent's U on flat observations (B, obs_dim) -> (B,).
-      threshold: From `near_goal_threshold`.
+      region: Flat observations (B, obs_dim) -> (B,) bool, where the near-goal agent acts
+        (`near_goal_region`).
     """
 
     def __init__(
-        self,
-        far: Planner,
-        near: Planner,
-        near_value: Callable[[np.ndarray], np.ndarray],
-        threshold: float,
+        self, far: Planner, near: Planner, region: Callable[[np.ndarray], np.ndarray]
     ) -> None:
-        self.far, self.near, self.near_value = far, near, near_value
-        self.threshold = float(threshold)
+        self.far, self.near, self.region = far, near, region
         self.near_acting = False
 
     def is_near(self, observation: np.ndarray) -> bool:
         """Whether the near-goal agent acts on this flat observation."""
-        observation = np.asarray(observation, dtype=float)
-        return bool(self.near_value(observation[None])[0] >= self.threshold)
+        return bool(self.region(np.asarray(observation, dtype=float)[None])[0])
 
     def __call__(self, state: np.ndarray, observation: np.ndarray) -> int:
         if self.is_near(observation):
