@@ -209,36 +209,43 @@ class CpuClock:
     """CPU time (user + system) of this process and its child processes since its creation.
 
     The sweep's local workers are children; those alive at both ends count their difference,
-    those that ended and were reaped in between count through ``RUSAGE_CHILDREN``.
+    those that ended and were reaped in between count through ``RUSAGE_CHILDREN``. That counter
+    holds a reaped child's whole life, so a direct child already alive at the start gives back
+    the seconds it had used by then.
     """
 
     def __init__(self) -> None:
         self._process = psutil.Process()
         self._self = time.process_time()
         self._reaped = self._reaped_seconds()
-        self._children = self._child_seconds()
+        self._children = self._child_seconds(recursive=True)
+        self._direct = self._child_seconds(recursive=False, with_reaped=True)
 
     @staticmethod
     def _reaped_seconds() -> float:
         usage = resource.getrusage(resource.RUSAGE_CHILDREN)
         return usage.ru_utime + usage.ru_stime
 
-    def _child_seconds(self) -> dict[int, float]:
+    def _child_seconds(self, recursive: bool, with_reaped: bool = False) -> dict[int, float]:
+        """Each child's CPU seconds; ``with_reaped`` adds those of the children it reaped."""
         seconds = {}
-        for child in self._process.children(recursive=True):
+        for child in self._process.children(recursive=recursive):
             try:
                 times = child.cpu_times()
             except psutil.Error:  # ended meanwhile
                 continue
             seconds[child.pid] = times.user + times.system
+            if with_reaped:
+                seconds[child.pid] += times.children_user + times.children_system
         return seconds
 
     def seconds(self) -> float:
         """CPU seconds used since the clock was made."""
-        now = self._child_seconds()
+        now = self._child_seconds(recursive=True)
         children = sum(value - self._children.get(pid, 0.0) for pid, value in now.items())
-        reaped = self._reaped_seconds() - self._reaped
-        return time.process_time() - self._self + max(children, 0.0) + reaped
+        used_before = sum(used for pid, used in self._direct.items() if pid not in now)
+        reaped = self._reaped_seconds() - self._reaped - used_before
+        return time.process_time() - self._self + max(children, 0.0) + max(reaped, 0.0)
 
 
 def _stored(store: ResultStore, built: Sequence[Experiment]) -> dict[str, list[RunRecord]]:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import mediapy
 import numpy as np
+import psutil
 import pytest
 
 from aipol_mj import cli, experiments, render
@@ -329,6 +330,17 @@ def test_cpu_time_counts_busy_workers_and_not_their_waiting():
     subprocess.run([sys.executable, "-c", "import time; time.sleep(1.0)"], check=True)
     assert time.perf_counter() - started >= 1.0
     assert clock.seconds() < 0.5  # a second of wall time, little CPU time
+
+
+def test_cpu_time_leaves_out_what_a_child_used_before_the_clock():
+    busy = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.8: pass\n"
+    child = subprocess.Popen([sys.executable, "-c", busy + "time.sleep(1.0)"])
+    process = psutil.Process(child.pid)
+    while sum(process.cpu_times()[:2]) < 0.7 and child.poll() is None:  # busy part done
+        time.sleep(0.05)
+    clock = CpuClock()
+    child.wait()  # reaped: RUSAGE_CHILDREN now holds its whole life
+    assert clock.seconds() < 0.5
 
 
 def test_the_paper_scale_estimate_uses_cpu_time(tiny_run):
