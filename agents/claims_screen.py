@@ -130,6 +130,8 @@ def screen(args: argparse.Namespace) -> None:
     for name in args.variants:
         overrides = variants[name]
         controls = [False] if overrides.get("model_free") or args.no_control else [False, True]
+        if args.control_only:
+            controls = [True]
         for where in wheres:
             for control in controls:
                 for seed in _seeds(args.seeds):
@@ -181,6 +183,8 @@ def main(argv=None) -> int:
                         help=f"bicycles: {', '.join(bicycle_cds.MODELS)}, or mujoco@SPEED (m/s)")
     parser.add_argument("--steps", type=int, default=3000, help="bicycle steps to balance")
     parser.add_argument("--no-control", action="store_true")
+    parser.add_argument("--control-only", action="store_true",
+                        help="only the constant-U runs (cheap: the control falls at once)")
     parser.add_argument("--record", type=Path, default=Path("runs/research/claims.jsonl"))
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", module="aipol_mj")
@@ -191,6 +195,8 @@ def main(argv=None) -> int:
     unknown = [v for v in args.variants if v not in known]
     if unknown:
         parser.error(f"unknown variants {unknown}; known: {', '.join(known)}")
+    if args.control_only and args.no_control:
+        parser.error("--control-only and --no-control exclude each other")
     screen(args)
     return 0
 
