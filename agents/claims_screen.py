@@ -54,6 +54,10 @@ BICYCLE: dict[str, dict] = {
     # Low speeds, where the weave grows faster: the tail 20 steps, or a 3-step look-ahead.
     "tail_20": dict(tail=20),
     "lookahead_3": dict(lookahead=3),
+    # The falls at low speed (tail_20 too): each look-ahead action held longer, more CDs.
+    "hold_2": dict(hold=2),
+    "hold_3": dict(hold=3),
+    "cds_40": dict(n_cds=40),
     "free_defaults": dict(model_free=True),  # the default Q (free_orqm_constraints_40000)
     "free": dict(_MAIN_Q),
     "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),
@@ -114,7 +118,7 @@ def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bo
         dt = suite.load("bicycle", "balance").control_timestep()
         env = suite.load("bicycle", "balance", task_kwargs={
             "time_limit": (steps + 1) * dt, "random": seed, "speed": speed})
-        config = AIPoLConfig.for_domain("bicycle", **overrides)
+        config = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed}, **overrides)
         return fit_and_evaluate(env, config, seed, steps, control)
     agent = AIPoLConfig.for_domain("bicycle", **overrides).to_dict()
     job = {"steps": steps, "model": model, "control": control, "agent": agent}

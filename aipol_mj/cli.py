@@ -484,7 +484,8 @@ def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="argument of the suite task, e.g. --task-kwarg friction=0.015 (repeatable)",
+        help="argument of the suite task, e.g. --task-kwarg friction=0.015 (repeatable); the "
+        "defaults read it too (the bicycle's speed)",
     )
     parser.add_argument("--seed", type=_SEED, default=0, help=seed_help)
 
@@ -533,7 +534,8 @@ def _config(args: argparse.Namespace) -> AIPoLConfig:
         raise ValueError("--set model_free is not a field to set; use --model-free.")
     task = args.task if args.domain.startswith(PREFIX) else None
     return AIPoLConfig.for_domain(
-        args.domain, model_free=args.model_free, task=task, **overrides
+        args.domain, model_free=args.model_free, task=task,
+        task_kwargs=dict(args.task_kwargs), **overrides
     )
 
 

@@ -108,3 +108,42 @@ def test_from_record_lets_the_records_ignored_fields_yield_to_the_overrides():
     assert AIPoLConfig.from_record(record, tail=0).tail_top == 0  # the record's yields
     with pytest.raises(ValueError, match="tail_top=1 with tail=0"):
         AIPoLConfig.from_record({"tail": 3}, tail=0, tail_top=1)  # an override never does
+
+
+def test_a_task_rule_applies_below_its_threshold_only(monkeypatch):
+    from aipol_mj.aipol import config as config_module
+
+    record = config_module.DEFAULTS["pendulum"]
+    rule = config_module.TaskRule("friction", 0.5, {"tail": 7}, why="a test")
+    monkeypatch.setitem(config_module.DEFAULTS, "pendulum",
+                        dataclasses.replace(record, task_rules=(rule,)))
+    plain = AIPoLConfig.for_domain("pendulum")
+    assert AIPoLConfig.for_domain("pendulum", task_kwargs={"friction": 0.1}).tail == 7
+    for kwargs in ({"friction": 0.5}, {"friction": 2}, {"random": 3}, {"friction": "x"}, None):
+        assert AIPoLConfig.for_domain("pendulum", task_kwargs=kwargs) == plain
+    # Overrides and the paper's values stay above the rule.
+    assert AIPoLConfig.for_domain("pendulum", task_kwargs={"friction": 0.1}, tail=3).tail == 3
+    assert AIPoLConfig.for_domain("pendulum", paper=True, task_kwargs={"friction": 0.1}) == (
+        AIPoLConfig.for_domain("pendulum", paper=True))
+
+
+def test_the_bicycle_takes_more_cds_below_its_rules_speed_and_the_cli_passes_the_speed():
+    from aipol_mj import cli
+
+    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}).n_cds == 40
+    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 10 / 3.6}).n_cds == 20
+    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 3.5}).n_cds == 20
+    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}, n_cds=5).n_cds == 5
+    parser = cli.build_parser()
+    args = parser.parse_args(["train", "bicycle", "--task-kwarg", "speed=2.0", "--out", "a"])
+    assert cli._config(args).n_cds == 40
+
+
+@pytest.mark.parametrize("domain", sorted(TABLE_1))
+def test_every_task_rule_gives_its_reason_and_builds(domain):
+    from aipol_mj.aipol.config import DEFAULTS
+
+    for rule in DEFAULTS[domain].task_rules:
+        assert rule.why
+        below = AIPoLConfig.for_domain(domain, task_kwargs={rule.task_kwarg: rule.threshold / 2})
+        assert {name: getattr(below, name) for name in rule.values} == dict(rule.values)

@@ -270,6 +270,11 @@ def test_every_deviation_has_its_section_in_docs_and_back():
     for domain, fields in DEVIATIONS.items():
         for field, reason in fields.items():
             assert "\n" not in reason and len(reason) <= 90, (domain, field)
+    for domain, record in DEFAULTS.items():
+        for rule in record.task_rules:
+            for field in rule.values:
+                heading = f"### {domain}.{field} below {rule.task_kwarg} {rule.threshold:g}"
+                assert heading in text, heading
 
 
 def test_dm_control_defaults_are_keyed_as_the_recipes():

@@ -31,11 +31,33 @@ from aipol_mj.aipol.planners import PLANNERS, noise_horizon, planner_entry
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
 
-__all__ = ["DEFAULTS", "DEVIATIONS", "FEATURE_UNITS", "TABLE_1", "AIPoLConfig", "Defaults"]
+__all__ = [
+    "DEFAULTS", "DEVIATIONS", "FEATURE_UNITS", "TABLE_1", "AIPoLConfig", "Defaults", "TaskRule",
+]
 
 CD_RANKINGS = ("within", "steps_to_end")
 #: The names of U's (and Q's) feature maps (``aipol_mj.aipol.feature_maps``).
 U_FEATURES = FEATURE_MAPS
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskRule:
+    """Values over ``package`` for the tasks built with ``task_kwarg`` below ``threshold``.
+
+    ``AIPoLConfig.for_domain(domain, task_kwargs=...)`` applies it, e.g. the bicycle's recipe
+    at low speed, where the weave grows faster.
+    """
+
+    task_kwarg: str
+    threshold: float
+    values: Mapping[str, Any]
+    why: str = ""
+
+    def applies(self, task_kwargs: Mapping[str, Any]) -> bool:
+        try:
+            return float(task_kwargs[self.task_kwarg]) < self.threshold
+        except (KeyError, TypeError, ValueError):  # not given, or refused by the task itself
+            return False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,12 +69,14 @@ class Defaults:
       text: Settings outside Table 1 (the paper gives them in the text, or not at all).
       package: This package's own values, each a ``DEVIATIONS`` entry where Table 1 has one.
       model_free: Values over ``package`` for a model-free agent only.
+      task_rules: Values over ``package`` for some of the domain's tasks (`TaskRule`).
     """
 
     table_1: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     text: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     package: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     model_free: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    task_rules: tuple[TaskRule, ...] = ()
 
 
 DEFAULTS: dict[str, Defaults] = {
@@ -80,6 +104,11 @@ DEFAULTS: dict[str, Defaults] = {
             cd_length=1000, cd_start="target", u_features="quadratic", cd_mirror=True,
             tail=10, tail_top=1, q_transitions=100_000, q_horizon=1, q_tail=11,
             q_features="quadratic", q_mirror=True, q_constraints=40_000,
+        ),
+        task_rules=(
+            TaskRule("speed", 2.75, dict(n_cds=40), why=(
+                "40 CDs instead of 20 below 2.75 m/s: the weave grows faster there, the random "
+                "rider falls sooner, and 20 CDs left U too few states (docs/claims.md, 5)")),
         ),
     ),
     "pendulum": Defaults(
@@ -382,7 +411,12 @@ class AIPoLConfig:
 
     @classmethod
     def for_domain(
-        cls, domain: str, paper: bool = False, task: str | None = None, **overrides: Any
+        cls,
+        domain: str,
+        paper: bool = False,
+        task: str | None = None,
+        task_kwargs: Mapping[str, Any] | None = None,
+        **overrides: Any,
     ) -> AIPoLConfig:
         """The defaults of a suite domain, with ``overrides`` applied.
 
@@ -395,6 +429,8 @@ class AIPoLConfig:
             (`DM_CONTROL_DEFAULTS`, which need ``task``).
           paper: Use Table 1's values verbatim, even where ``DEVIATIONS`` lists a better one.
           task: The task, for dm_control's domains (the suite's domains have one each).
+          task_kwargs: The ``task_kwargs`` the environment is loaded with; the record's
+            `TaskRule` s read them (the bicycle's ``speed``).
           **overrides: Any field of ``AIPoLConfig``.
         """
         record = defaults_of(domain, task)
@@ -403,6 +439,9 @@ class AIPoLConfig:
         values = {**record.table_1, **record.text}
         if not paper:
             values.update(record.package)
+            for rule in record.task_rules:
+                if rule.applies(task_kwargs or {}):
+                    values.update(rule.values)
             if overrides.get("model_free") is True:
                 values.update(record.model_free)
         return cls.from_record(values, **overrides)
