@@ -58,6 +58,10 @@ BICYCLE: dict[str, dict] = {
     "hold_2": dict(hold=2),
     "hold_3": dict(hold=3),
     "cds_40": dict(n_cds=40),
+    # From cds_40 (the rule below 2.75 m/s), one change each, on its falls.
+    "cds_80": dict(n_cds=80),
+    "cds_40_tail_20": dict(n_cds=40, tail=20),
+    "cds_40_lookahead_3": dict(n_cds=40, lookahead=3),
     "free_defaults": dict(model_free=True),  # the default Q (free_orqm_constraints_40000)
     "free": dict(_MAIN_Q),
     "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),

@@ -51,7 +51,7 @@ class TaskRule:
     task_kwarg: str
     threshold: float
     values: Mapping[str, Any]
-    why: str = ""
+    why: str
 
     def applies(self, task_kwargs: Mapping[str, Any]) -> bool:
         try:
@@ -107,8 +107,8 @@ DEFAULTS: dict[str, Defaults] = {
         ),
         task_rules=(
             TaskRule("speed", 2.75, dict(n_cds=40), why=(
-                "40 CDs instead of 20 below 2.75 m/s: the weave grows faster there, the random "
-                "rider falls sooner, and 20 CDs left U too few states (docs/claims.md, 5)")),
+                "40 CDs instead of 20 below 2.75 m/s, where the weave grows faster and the "
+                "random rider falls sooner: 16/20 runs balance, against 4/7 (docs/claims.md)")),
         ),
     ),
     "pendulum": Defaults(
