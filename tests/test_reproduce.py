@@ -8,13 +8,12 @@ import json
 import sqlite3
 import subprocess
 import sys
-import time
+import textwrap
 from html.parser import HTMLParser
 from pathlib import Path
 
 import mediapy
 import numpy as np
-import psutil
 import pytest
 
 from aipol_mj import cli, experiments, render
@@ -24,7 +23,7 @@ from aipol_mj.reports.claims import VERDICTS, claims_of
 from aipol_mj.reports.figures import write_csv
 from aipol_mj.reports.results import estimate_paper_seconds
 from aipol_mj.reports.videos import record_videos
-from aipol_mj.reproduce import CpuClock, reproduce
+from aipol_mj.reproduce import reproduce
 
 AGENTS_DIR = Path(__file__).resolve().parents[1] / "agents"
 
@@ -320,27 +319,42 @@ def test_a_rerun_keeps_the_timings_and_the_videos_of_the_first(tiny_run):
     assert [s["executed"] for s in sessions][-1] == 0 and sessions[0]["executed"] > 0
 
 
+def _in_a_fresh_process(body: str) -> None:
+    """Runs ``body`` in a new interpreter: the clock counts its whole process tree, which in
+    pytest's own process holds the workers other tests left behind (loky's, still busy or
+    reaped later)."""
+    head = "import subprocess, sys, time\nimport psutil\nfrom aipol_mj.reproduce import CpuClock\n"
+    done = subprocess.run([sys.executable, "-c", head + textwrap.dedent(body)],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+
+
+BUSY = "import time\nt = time.process_time()\nwhile time.process_time() - t < {}: pass\n"
+
+
 def test_cpu_time_counts_busy_workers_and_not_their_waiting():
-    busy = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass"
-    clock = CpuClock()
-    subprocess.run([sys.executable, "-c", busy], check=True)
-    assert clock.seconds() >= 0.5
-    clock = CpuClock()
-    started = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import time; time.sleep(1.0)"], check=True)
-    assert time.perf_counter() - started >= 1.0
-    assert clock.seconds() < 0.5  # a second of wall time, little CPU time
+    _in_a_fresh_process(f"""
+        clock = CpuClock()
+        subprocess.run([sys.executable, "-c", {BUSY.format(0.6)!r}], check=True)
+        assert clock.seconds() >= 0.5, clock.seconds()
+        clock = CpuClock()
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import time; time.sleep(1.0)"], check=True)
+        assert time.perf_counter() - started >= 1.0
+        assert clock.seconds() < 0.5, clock.seconds()  # a second of wall time, little CPU
+    """)
 
 
 def test_cpu_time_leaves_out_what_a_child_used_before_the_clock():
-    busy = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.8: pass\n"
-    child = subprocess.Popen([sys.executable, "-c", busy + "time.sleep(1.0)"])
-    process = psutil.Process(child.pid)
-    while sum(process.cpu_times()[:2]) < 0.7 and child.poll() is None:  # busy part done
-        time.sleep(0.05)
-    clock = CpuClock()
-    child.wait()  # reaped: RUSAGE_CHILDREN now holds its whole life
-    assert clock.seconds() < 0.5
+    _in_a_fresh_process(f"""
+        child = subprocess.Popen([sys.executable, "-c", {BUSY.format(0.8)!r} + "time.sleep(1)"])
+        process = psutil.Process(child.pid)
+        while sum(process.cpu_times()[:2]) < 0.7 and child.poll() is None:  # busy part done
+            time.sleep(0.05)
+        clock = CpuClock()
+        child.wait()  # reaped: RUSAGE_CHILDREN now holds its whole life
+        assert clock.seconds() < 0.5, clock.seconds()
+    """)
 
 
 def test_the_paper_scale_estimate_uses_cpu_time(tiny_run):
