@@ -377,10 +377,17 @@ class AIPoL:
         """The action index for the bound env's current state."""
         if self.config.model_free:
             return self._q_policy(flat_observation(self._bound_env()))
-        env = self._bound_env()
-        if self._switch is None:  # only the switch reads the observation
-            return self._planner(self._model.get_state())
-        return self._switch(self._model.get_state(), flat_observation(env))
+        self._bound_env()
+        return self._decide(self._model.get_state())
+
+    def _decide(self, state: np.ndarray, observation: np.ndarray | None = None) -> int:
+        """pi_U: the planner, or with a near-goal agent the `NearGoalSwitch` of both; only
+        the switch reads the observation (the bound env's when not given)."""
+        if self._switch is None:
+            return self._planner(state)
+        if observation is None:
+            observation = flat_observation(self._bound_env())
+        return self._switch(state, observation)
 
     def act(
         self,
@@ -399,10 +406,7 @@ class AIPoL:
             return self._q_policy(observation)
         if state is not None:
             self._bound_env()
-            state = np.asarray(state, dtype=float)
-            if self._switch is None:
-                return self._planner(state)
-            return self._switch(state, observation)
+            return self._decide(np.asarray(state, dtype=float), observation)
         current = flat_observation(self._bound_env())
         if current.shape != observation.shape or not np.allclose(current, observation):
             raise ValueError(
