@@ -48,20 +48,34 @@ _MAIN_Q = dict(model_free=True, q_horizon=2, q_tail=10, q_features="rbf", q_mirr
 _ONE_RANDOM = dict(q_horizon=1, q_tail=11)  # one random action, then 11 neutral
 _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
 
-#: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle').
+#: The bicycle's model-based recipes below 2.75 m/s, pinned so that the variants made from them
+#: keep their meaning as the task rule changes: before the rule (Table 1's 20 CDs, the
+#: package's 10-step tail), and the rule's first form (40 CDs).
+_TWENTY_CDS = dict(n_cds=20, tail=10)
+_FORTY_CDS = dict(n_cds=40, tail=10)
+
+#: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle', task_kwargs={'speed': ...}).
 BICYCLE: dict[str, dict] = {
     "defaults": {},
     # Low speeds, where the weave grows faster: the tail 20 steps, or a 3-step look-ahead.
-    "tail_20": dict(tail=20),
-    "lookahead_3": dict(lookahead=3),
+    "tail_20": dict(_TWENTY_CDS, tail=20),
+    "lookahead_3": dict(_TWENTY_CDS, lookahead=3),
     # The falls at low speed (tail_20 too): each look-ahead action held longer, more CDs.
-    "hold_2": dict(hold=2),
-    "hold_3": dict(hold=3),
-    "cds_40": dict(n_cds=40),
-    # From cds_40 (the rule below 2.75 m/s), one change each, on its falls.
-    "cds_80": dict(n_cds=80),
-    "cds_40_tail_20": dict(n_cds=40, tail=20),
-    "cds_40_lookahead_3": dict(n_cds=40, lookahead=3),
+    "hold_2": dict(_TWENTY_CDS, hold=2),
+    "hold_3": dict(_TWENTY_CDS, hold=3),
+    "cds_40": dict(_FORTY_CDS),
+    # From cds_40 (the rule's first form), one change each, on its falls; cds_40_tail_20 is
+    # the rule now.
+    "cds_80": dict(_FORTY_CDS, n_cds=80),
+    "cds_40_tail_20": dict(_FORTY_CDS, tail=20),
+    "cds_40_lookahead_3": dict(_FORTY_CDS, lookahead=3),
+    "cds_40_steps_to_end": dict(_FORTY_CDS, cd_ranking="steps_to_end"),
+    "cds_40_u_C_10": dict(_FORTY_CDS, u_C=10.0),
+    "cds_40_u_C_1e5": dict(_FORTY_CDS, u_C=1e5),
+    # U the mean of 3 rankers, each on its own CDs (the first is the single ranker's U).
+    "ensemble_3": dict(u_ensemble=3),
+    "cds_40_ensemble_3": dict(_FORTY_CDS, u_ensemble=3),
+    "cds_40_tail_20_ensemble_3": dict(_FORTY_CDS, tail=20, u_ensemble=3),
     "free_defaults": dict(model_free=True),  # the default Q (free_orqm_constraints_40000)
     "free": dict(_MAIN_Q),
     "free_q_gamma_10": dict(_MAIN_Q, q_gamma=10.0),

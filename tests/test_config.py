@@ -127,16 +127,23 @@ def test_a_task_rule_applies_below_its_threshold_only(monkeypatch):
         AIPoLConfig.for_domain("pendulum", paper=True))
 
 
-def test_the_bicycle_takes_more_cds_below_its_rules_speed_and_the_cli_passes_the_speed():
+def test_the_bicycle_takes_more_cds_and_a_longer_tail_below_its_rules_speed_via_the_cli_too():
     from aipol_mj import cli
 
-    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}).n_cds == 40
-    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 10 / 3.6}).n_cds == 20
-    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 3.5}).n_cds == 20
-    assert AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}, n_cds=5).n_cds == 5
+    def cds_and_tail(config):
+        return config.n_cds, config.tail
+
+    slow = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0})
+    assert cds_and_tail(slow) == (40, 20)
+    for speed in (10 / 3.6, 3.5):
+        paper_speed_and_up = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed})
+        assert cds_and_tail(paper_speed_and_up) == (20, 10) == cds_and_tail(
+            AIPoLConfig.for_domain("bicycle"))
+    overridden = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}, n_cds=5)
+    assert cds_and_tail(overridden) == (5, 20)
     parser = cli.build_parser()
     args = parser.parse_args(["train", "bicycle", "--task-kwarg", "speed=2.0", "--out", "a"])
-    assert cli._config(args).n_cds == 40
+    assert cds_and_tail(cli._config(args)) == (40, 20)
 
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))

@@ -65,13 +65,14 @@ from aipol_mj.aipol.pseudo_q import (
 )
 from aipol_mj.aipol.traces import random_trajectories
 from aipol_mj.model import TransitionModel, model_for
-from aipol_mj.ranking import Ranker, Scorer, ranker_class
+from aipol_mj.ranking import MeanScorer, Ranker, Scorer, ranker_class
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 from aipol_mj.suite.environment import flat_observation, task_actions
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
-_ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_"}
+_ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
+           "u_scales": "u_scales_"}
 _NEAR = "near_goal/"  # prefix of the near-goal agent's arrays in the file
 
 
@@ -106,7 +107,8 @@ class AIPoL:
       config: Hyper-parameters; `AIPoLConfig.for_domain` gives a suite domain's.
 
     Attributes after `fit`:
-      u_: The ranker of the pseudo-value U (``config.ranker``), on `features_`.
+      u_: The ranker of the pseudo-value U (``config.ranker``), on `features_`: the first of
+        `u_members_`, the ``config.u_ensemble`` rankers whose mean is U.
       q_: The ranker of the pseudo Q-value (model-free only), on (state, action) rows.
       features_: The observation-to-feature map (`StateFeatures`).
       counter_demonstrations_: The CDs U was fitted on.
@@ -162,8 +164,8 @@ class AIPoL:
         with self._timed("counter_demonstrations"):
             # The CDs may run in a damped copy of the physics (issue 16); pi_U plans in env's.
             self.counter_demonstrations_ = counter_demonstrations(
-                dissipation.cd_environment(env, cfg), cfg.n_cds, cfg.cd_length, cfg.cd_start,
-                cfg.cd_controller, seed=cd_seed,
+                dissipation.cd_environment(env, cfg), cfg.n_cds * cfg.u_ensemble, cfg.cd_length,
+                cfg.cd_start, cfg.cd_controller, seed=cd_seed,
             )
             if cfg.cd_cut:
                 self.counter_demonstrations_ = dissipation.informative_parts(
@@ -207,17 +209,39 @@ class AIPoL:
         return rows if mapping is None else mapping(rows)
 
     def _fit_u(self, env: control.Environment, u_seed: int) -> None:
-        """U by the ranker on the CD states, ranked by Eq. 3 (Alg. 1; Eq. 4)."""
+        """U by the ranker on the CD states, ranked by Eq. 3 (Alg. 1; Eq. 4); with
+        ``u_ensemble`` > 1, one ranker per ``n_cds`` CDs."""
         cfg = self.config
-        demonstrations = [cd.observations for cd in self.counter_demonstrations_]
-        if cfg.cd_mirror:  # each CD again, mirrored by the task's symmetry
-            signs = observation_symmetry(env.task)
-            demonstrations += [observations * signs for observations in demonstrations]
-        observations = np.concatenate(demonstrations)
-        self.features_ = StateFeatures.for_task(env.task, observations, cfg.feature_units)
-        ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
-        rows = self._mapped("u", self.features_(observations))
-        self.u_ = self._ranker("u", u_seed).fit(rows, ranks, groups)
+        members = self._member_cds(env)
+        self.features_ = StateFeatures.for_task(
+            env.task, np.concatenate([np.concatenate(cds) for cds in members]), cfg.feature_units
+        )
+        # The first ranker keeps the seed of the one ranker of u_ensemble=1.
+        seeds = [u_seed] + [int(s) for s in np.random.SeedSequence(u_seed).generate_state(
+            len(members) - 1)]
+        self.u_members_, scales = [], []
+        for demonstrations, seed in zip(members, seeds, strict=True):
+            ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
+            rows = self._mapped("u", self.features_(np.concatenate(demonstrations)))
+            ranker = self._ranker("u", seed).fit(rows, ranks, groups)
+            self.u_members_.append(ranker)
+            scales.append(float(np.std(ranker.scorer()(rows))) or 1.0)
+        self.u_ = self.u_members_[0]
+        self.u_scales_ = np.array(scales) if len(members) > 1 else None
+
+    def _member_cds(self, env: control.Environment) -> list[list[np.ndarray]]:
+        """The CD observations of each of U's rankers, each CD mirrored after them with
+        ``cd_mirror`` (the task's state symmetry)."""
+        cfg = self.config
+        observations = [cd.observations for cd in self.counter_demonstrations_]
+        signs = observation_symmetry(env.task) if cfg.cd_mirror else None
+        members = []
+        for first in range(0, len(observations), cfg.n_cds):
+            demonstrations = observations[first:first + cfg.n_cds]
+            if signs is not None:
+                demonstrations = demonstrations + [cd * signs for cd in demonstrations]
+            members.append(demonstrations)
+        return members
 
     def _fit_q(self, env: control.Environment, trace_seed: int, q_seed: int) -> None:
         """Q from random-controller traces: Eq. 9-13 constraints, then the ranker (Alg. 2)."""
@@ -237,7 +261,7 @@ class AIPoL:
             model.close()
         traces = triplets(episodes, period, env.task, stride=period if cfg.q_tail else 1)
         constraints = q_constraints(
-            traces, self._value("u"), self.features_, cfg.eta, cfg.q_constraints,
+            traces, self._u_value(), self.features_, cfg.eta, cfg.q_constraints,
             np.random.default_rng(q_seed),
         )
         if not len(constraints.pairs):
@@ -261,6 +285,15 @@ class AIPoL:
         )
         self.q_ = self._ranker("q", q_seed).fit_pairs(self._mapped("q", rows), constraints.pairs)
 
+    def _u_value(self) -> Scorer:
+        """U on state rows: its one ranker's scorer, or the mean of its rankers, each in units
+        of its scores' spread on its own CD states (``u_ensemble``)."""
+        if len(self.u_members_) == 1:
+            return self._value("u")
+        mapping = feature_map(self.config.u_features, self.features_.dim)
+        mean = MeanScorer([ranker.scorer() for ranker in self.u_members_], self.u_scales_)
+        return mean if mapping is None else MappedScorer(mapping, mean)
+
     def _value(self, part: str) -> Scorer:
         """U (``part`` 'u', on state rows) or Q ('q', on (state, action) rows): the fitted
         ranker's scorer after the config's feature map."""
@@ -270,7 +303,7 @@ class AIPoL:
         return scorer if mapping is None else MappedScorer(mapping, scorer)
 
     def _build_policy(self) -> None:
-        self._u_scorer = self._value("u")
+        self._u_scorer = self._u_value()
         if self.config.u_unknown:
             # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
             known = np.concatenate([cd.observations for cd in self.counter_demonstrations_])
@@ -450,6 +483,7 @@ class AIPoL:
         """The fitted rankers by their name in the file (the near-goal agent's U: 'near_u')."""
         rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
                    if hasattr(self, f"{part}_")}
+        rankers.update({f"u_{k}": ranker for k, ranker in enumerate(self.u_members_) if k})
         if getattr(self, "near_goal_", None) is not None:
             rankers["near_u"] = self.near_goal_.u_
         return rankers
@@ -484,7 +518,16 @@ class AIPoL:
         agent.counter_demonstrations_ = persistence.checked(
             path, cds_from_arrays, parts["cd"], obs_dim
         )
-        agent.u_ = rankers["u"]
+        names = ["u"] + [f"u_{k}" for k in range(1, config.u_ensemble)]
+        scales = agent.u_scales_
+        if any(name not in rankers for name in names) or (config.u_ensemble > 1) != (
+            scales is not None and scales.shape == (config.u_ensemble,)
+        ):
+            raise ValueError(f"{path} is an incomplete AIPoL agent file: u_ensemble="
+                             f"{config.u_ensemble} needs the rankers {names} and, above 1, "
+                             "the array 'u_scales' of that length.")
+        agent.u_members_ = [rankers[name] for name in names]
+        agent.u_ = agent.u_members_[0]
         if config.model_free:
             agent.q_ = rankers["q"]
         return agent

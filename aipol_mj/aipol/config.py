@@ -106,9 +106,9 @@ DEFAULTS: dict[str, Defaults] = {
             q_features="quadratic", q_mirror=True, q_constraints=40_000,
         ),
         task_rules=(
-            TaskRule("speed", 2.75, dict(n_cds=40), why=(
-                "40 CDs instead of 20 below 2.75 m/s, where the weave grows faster and the "
-                "random rider falls sooner: 16/20 runs balance, against 4/7 (docs/claims.md)")),
+            TaskRule("speed", 2.75, dict(n_cds=40, tail=20), why=(
+                "40 CDs instead of 20 and a 20-step tail below 2.75 m/s, where the weave grows "
+                "faster and the random rider falls sooner (docs/claims.md, section 5)")),
         ),
     ),
     "pendulum": Defaults(
@@ -189,6 +189,7 @@ CONSTRAINTS = {
     "cd_damping_mode": Options(DAMPING_MODES),
     "cd_cut": Flag(),
     "u_unknown": Real(0.0, closed=True),
+    "u_ensemble": Integer(1),
     "model_free": Flag(),
     "feature_units": Options(FEATURE_UNITS),
     "ranker": Options(lambda: tuple(RANKERS)),
@@ -293,6 +294,9 @@ class AIPoLConfig:
     u_unknown: float = 0.0
     """> 0: U far from every CD state falls to U's lowest CD score, with a Gaussian weight of
     this 1/sigma^2 on the distance to the nearest CD state (features in [0, 1]); 0: off."""
+    u_ensemble: int = 1
+    """Rankers U is the mean of, each fitted on its own ``n_cds`` CDs and scaled by its scores'
+    spread on them (``aipol_mj.ranking.MeanScorer``); the first is the one ranker of 1."""
 
     # pi_U through the known model.
     planner: str = "greedy"
@@ -393,7 +397,8 @@ class AIPoLConfig:
     def memory_estimate(self, obs_dim: int, n_actions: int, noise_dim: int) -> int:
         """Bytes the largest arrays of ``fit`` and of the planner take, roughly (float64),
         on a task of these sizes."""
-        rows = self.n_cds * self.cd_length * (2 if self.cd_mirror else 1) * obs_dim
+        rows = self.u_ensemble * self.n_cds * self.cd_length * (2 if self.cd_mirror else 1)
+        rows *= obs_dim
         if self.model_free:
             rows += 3 * self.q_transitions * obs_dim
         else:

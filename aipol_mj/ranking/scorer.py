@@ -38,3 +38,28 @@ class KernelScorer:
         np.minimum(exponent, 0.0, out=exponent)  # rounding must not put a point nearer than 0
         np.exp(exponent, out=exponent)
         return exponent @ self.dual_coef
+
+
+class MeanScorer:
+    """The mean of several scorers, each divided by its own scale: f(x) = mean_k f_k(x) / s_k.
+
+    A ranker's scores are defined only up to a positive factor, so an ensemble of rankers is
+    averaged in the units of each one's spread (``scales``, e.g. the standard deviation of
+    its scores on the rows it was fitted on).
+    """
+
+    def __init__(self, scorers, scales) -> None:
+        self.scorers = list(scorers)
+        scales = np.asarray(scales, dtype=float)
+        if not self.scorers or scales.shape != (len(self.scorers),):
+            raise ValueError(f"MeanScorer needs one scale per scorer, got {len(self.scorers)} "
+                             f"scorers and scales of shape {scales.shape}.")
+        if not np.all(np.isfinite(scales) & (scales > 0)):
+            raise ValueError(f"MeanScorer's scales must be finite and > 0, got {scales}.")
+        self.weights = 1.0 / (len(self.scorers) * scales)
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        total = self.weights[0] * self.scorers[0](rows)
+        for weight, scorer in zip(self.weights[1:], self.scorers[1:], strict=True):
+            total = total + weight * scorer(rows)
+        return total
