@@ -76,6 +76,11 @@ _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise"
 _NEAR = "near_goal/"  # prefix of the near-goal agent's arrays in the file
 
 
+def _u_ranker_names(count: int) -> list[str]:
+    """The file's names of U's rankers (``u_ensemble`` of them): 'u', then 'u_1', ..."""
+    return ["u"] + [f"u_{k}" for k in range(1, count)]
+
+
 def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any) -> int:
     """The seed as an int, once the seed, the task protocol and the memory needed are fine."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -483,7 +488,7 @@ class AIPoL:
         """The fitted rankers by their name in the file (the near-goal agent's U: 'near_u')."""
         rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
                    if hasattr(self, f"{part}_")}
-        rankers.update({f"u_{k}": ranker for k, ranker in enumerate(self.u_members_) if k})
+        rankers.update(zip(_u_ranker_names(len(self.u_members_)), self.u_members_, strict=True))
         if getattr(self, "near_goal_", None) is not None:
             rankers["near_u"] = self.near_goal_.u_
         return rankers
@@ -518,7 +523,7 @@ class AIPoL:
         agent.counter_demonstrations_ = persistence.checked(
             path, cds_from_arrays, parts["cd"], obs_dim
         )
-        names = ["u"] + [f"u_{k}" for k in range(1, config.u_ensemble)]
+        names = _u_ranker_names(config.u_ensemble)
         scales = agent.u_scales_
         if any(name not in rankers for name in names) or (config.u_ensemble > 1) != (
             scales is not None and scales.shape == (config.u_ensemble,)

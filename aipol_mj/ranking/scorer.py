@@ -59,7 +59,5 @@ class MeanScorer:
         self.weights = 1.0 / (len(self.scorers) * scales)
 
     def __call__(self, rows: np.ndarray) -> np.ndarray:
-        total = self.weights[0] * self.scorers[0](rows)
-        for weight, scorer in zip(self.weights[1:], self.scorers[1:], strict=True):
-            total = total + weight * scorer(rows)
-        return total
+        return sum(weight * scorer(rows)
+                   for weight, scorer in zip(self.weights, self.scorers, strict=True))
