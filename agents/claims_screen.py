@@ -50,9 +50,9 @@ _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
 
 #: The bicycle's model-based recipes below 2.75 m/s, pinned so that the variants made from them
 #: keep their meaning as the task rule changes: before the rule (Table 1's 20 CDs, the
-#: package's 10-step tail), and the rule's first form (40 CDs).
-_TWENTY_CDS = dict(n_cds=20, tail=10)
-_FORTY_CDS = dict(n_cds=40, tail=10)
+#: package's 10-step tail), and the rule's first form (40 CDs), each with one ranker's U.
+_TWENTY_CDS = dict(n_cds=20, tail=10, u_ensemble=1)
+_FORTY_CDS = dict(n_cds=40, tail=10, u_ensemble=1)
 
 #: Bicycle variants: overrides of AIPoLConfig.for_domain('bicycle', task_kwargs={'speed': ...}).
 BICYCLE: dict[str, dict] = {
@@ -72,6 +72,9 @@ BICYCLE: dict[str, dict] = {
     "cds_40_steps_to_end": dict(_FORTY_CDS, cd_ranking="steps_to_end"),
     "cds_40_u_C_10": dict(_FORTY_CDS, u_C=10.0),
     "cds_40_u_C_1e5": dict(_FORTY_CDS, u_C=1e5),
+    # From the rule (cds_40_tail_20), one change each, on its falls at 2.0 m/s.
+    "cds_40_tail_30": dict(_FORTY_CDS, tail=30),
+    "cds_80_tail_20": dict(_FORTY_CDS, n_cds=80, tail=20),
     # U the mean of 3 rankers, each on its own CDs (the first is the single ranker's U).
     "ensemble_3": dict(u_ensemble=3),
     "cds_40_ensemble_3": dict(_FORTY_CDS, u_ensemble=3),

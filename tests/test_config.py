@@ -127,7 +127,7 @@ def test_a_task_rule_applies_below_its_threshold_only(monkeypatch):
         AIPoLConfig.for_domain("pendulum", paper=True))
 
 
-def test_the_bicycle_takes_more_cds_and_a_longer_tail_below_its_rules_speed_via_the_cli_too():
+def test_the_bicycle_takes_more_cds_a_longer_tail_and_an_ensemble_below_its_rules_speeds():
     from aipol_mj import cli
 
     def cds_and_tail(config):
@@ -141,9 +141,14 @@ def test_the_bicycle_takes_more_cds_and_a_longer_tail_below_its_rules_speed_via_
             AIPoLConfig.for_domain("bicycle"))
     overridden = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}, n_cds=5)
     assert cds_and_tail(overridden) == (5, 20)
+    # Below the second rule's 2.25 m/s, U is also the mean of 3 rankers.
+    ensembles = {speed: AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed}).u_ensemble
+                 for speed in (2.0, 2.25, 2.5, 10 / 3.6)}
+    assert ensembles == {2.0: 3, 2.25: 1, 2.5: 1, 10 / 3.6: 1}
     parser = cli.build_parser()
     args = parser.parse_args(["train", "bicycle", "--task-kwarg", "speed=2.0", "--out", "a"])
     assert cds_and_tail(cli._config(args)) == (40, 20)
+    assert cli._config(args).u_ensemble == 3
 
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))

@@ -109,6 +109,9 @@ DEFAULTS: dict[str, Defaults] = {
             TaskRule("speed", 2.75, dict(n_cds=40, tail=20), why=(
                 "40 CDs instead of 20 and a 20-step tail below 2.75 m/s, where the weave grows "
                 "faster and the random rider falls sooner (docs/claims.md, section 5)")),
+            TaskRule("speed", 2.25, dict(u_ensemble=3), why=(
+                "U the mean of 3 rankers below 2.25 m/s, where one ranker's U still lets "
+                "the bicycle fall (docs/claims.md, section 5)")),
         ),
     ),
     "pendulum": Defaults(
