@@ -74,7 +74,6 @@ BICYCLE: dict[str, dict] = {
     "cds_40_u_C_1e5": dict(_FORTY_CDS, u_C=1e5),
     # From the rule (cds_40_tail_20), one change each, on its falls at 2.0 m/s.
     "cds_40_tail_30": dict(_FORTY_CDS, tail=30),
-    "cds_80_tail_20": dict(_FORTY_CDS, n_cds=80, tail=20),
     # U the mean of 3 rankers, each on its own CDs (the first is the single ranker's U).
     "ensemble_3": dict(u_ensemble=3),
     "cds_40_ensemble_3": dict(_FORTY_CDS, u_ensemble=3),
