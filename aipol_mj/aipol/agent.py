@@ -230,9 +230,10 @@ class AIPoL:
             rows = self._mapped("u", self.features_(np.concatenate(demonstrations)))
             ranker = self._ranker("u", seed).fit(rows, ranks, groups)
             self.u_members_.append(ranker)
-            scales.append(float(np.std(ranker.scorer()(rows))) or 1.0)
+            if len(members) > 1:  # one ranker's scores need no common unit
+                scales.append(float(np.std(ranker.scorer()(rows))) or 1.0)
         self.u_ = self.u_members_[0]
-        self.u_scales_ = np.array(scales) if len(members) > 1 else None
+        self.u_scales_ = np.array(scales) if scales else None
 
     def _member_cds(self, env: control.Environment) -> list[list[np.ndarray]]:
         """The CD observations of each of U's rankers, each CD mirrored after them with
@@ -266,7 +267,7 @@ class AIPoL:
             model.close()
         traces = triplets(episodes, period, env.task, stride=period if cfg.q_tail else 1)
         constraints = q_constraints(
-            traces, self._u_value(), self.features_, cfg.eta, cfg.q_constraints,
+            traces, self._value("u"), self.features_, cfg.eta, cfg.q_constraints,
             np.random.default_rng(q_seed),
         )
         if not len(constraints.pairs):
@@ -290,25 +291,20 @@ class AIPoL:
         )
         self.q_ = self._ranker("q", q_seed).fit_pairs(self._mapped("q", rows), constraints.pairs)
 
-    def _u_value(self) -> Scorer:
-        """U on state rows: its one ranker's scorer, or the mean of its rankers, each in units
-        of its scores' spread on its own CD states (``u_ensemble``)."""
-        if len(self.u_members_) == 1:
-            return self._value("u")
-        mapping = feature_map(self.config.u_features, self.features_.dim)
-        mean = MeanScorer([ranker.scorer() for ranker in self.u_members_], self.u_scales_)
-        return mean if mapping is None else MappedScorer(mapping, mean)
-
     def _value(self, part: str) -> Scorer:
         """U (``part`` 'u', on state rows) or Q ('q', on (state, action) rows): the fitted
-        ranker's scorer after the config's feature map."""
+        ranker's scorer after the config's feature map; U with ``u_ensemble`` > 1 is the mean
+        of its rankers, each in units of its scores' spread on its own CD states."""
         dim = self.features_.dim + (self.action_features_.shape[1] if part == "q" else 0)
         mapping = feature_map(getattr(self.config, f"{part}_features"), dim)
-        scorer = getattr(self, f"{part}_").scorer()
+        if part == "u" and len(self.u_members_) > 1:
+            scorer = MeanScorer([ranker.scorer() for ranker in self.u_members_], self.u_scales_)
+        else:
+            scorer = getattr(self, f"{part}_").scorer()
         return scorer if mapping is None else MappedScorer(mapping, scorer)
 
     def _build_policy(self) -> None:
-        self._u_scorer = self._u_value()
+        self._u_scorer = self._value("u")
         if self.config.u_unknown:
             # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
             known = np.concatenate([cd.observations for cd in self.counter_demonstrations_])
@@ -486,9 +482,9 @@ class AIPoL:
 
     def _rankers(self) -> dict[str, Ranker]:
         """The fitted rankers by their name in the file (the near-goal agent's U: 'near_u')."""
-        rankers = {part: getattr(self, f"{part}_") for part in ("u", "q")
-                   if hasattr(self, f"{part}_")}
-        rankers.update(zip(_u_ranker_names(len(self.u_members_)), self.u_members_, strict=True))
+        rankers = dict(zip(_u_ranker_names(len(self.u_members_)), self.u_members_, strict=True))
+        if hasattr(self, "q_"):
+            rankers["q"] = self.q_
         if getattr(self, "near_goal_", None) is not None:
             rankers["near_u"] = self.near_goal_.u_
         return rankers

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from aipol_mj.ranking.protocol import Scorer
 
 
 class KernelScorer:
@@ -48,7 +55,7 @@ class MeanScorer:
     its scores on the rows it was fitted on).
     """
 
-    def __init__(self, scorers, scales) -> None:
+    def __init__(self, scorers: Iterable[Scorer], scales: ArrayLike) -> None:
         self.scorers = list(scorers)
         scales = np.asarray(scales, dtype=float)
         if not self.scorers or scales.shape != (len(self.scorers),):
