@@ -9,8 +9,9 @@ data, a CRC mismatch) is an `ArchiveError`, a ValueError naming the file.
 `write_npz` writes to a temporary file beside the target (``.<name>.<pid>.tmp``) and renames
 it over the target: a reader sees the old file or the new one, never half of one. The
 temporary file is removed when the write fails, is interrupted (Ctrl-C, SIGTERM, SIGHUP), or,
-after a SIGKILL, at the next write into that folder (temporaries of dead processes). The file
-gets the mode ``open`` gives under the umask (0644 under umask 022), as ``numpy.savez`` does.
+after a SIGKILL, at the next write into that folder (temporaries of dead processes). A new file
+gets the mode ``open`` gives under the umask (0644 under umask 022); a file written over keeps
+its permission bits (0600 stays 0600), as with ``numpy.savez``.
 
 Imports nothing of the package but numpy: every layer may use it.
 """
@@ -22,6 +23,7 @@ import math
 import os
 import re
 import signal
+import stat
 import threading
 import zipfile
 from collections.abc import Iterator, Mapping
@@ -180,7 +182,8 @@ def _signals_raise() -> Iterator[None]:
 def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> Path:
     """Writes ``arrays`` to the ``.npz`` file ``path`` atomically (see the module); returns it.
 
-    The mode is the one ``open`` gives a new file under the umask; nothing is pickled.
+    A new file gets the mode ``open`` gives under the umask; a file replaced keeps its
+    permission bits (as ``numpy.savez``, which writes into it). Nothing is pickled.
     """
     path = Path(path)
     folder = path.parent
@@ -188,10 +191,17 @@ def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> Path
     _remove_stale_temporaries(folder, path.name)
     temporary = folder / f".{path.name}.{os.getpid()}.tmp"
     flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        existing = os.stat(path)
+    except OSError:  # no file there yet (or none readable): the umask's mode
+        existing = None
     with _signals_raise():
         try:
             handle = os.open(temporary, flags, 0o666)
             with os.fdopen(handle, "wb") as stream:
+                if existing is not None and stat.S_ISREG(existing.st_mode):
+                    # Before any byte is written: a 0600 file never has a readable copy.
+                    os.fchmod(stream.fileno(), stat.S_IMODE(existing.st_mode) & 0o777)
                 np.savez(stream, **arrays)
                 stream.flush()
                 os.fsync(stream.fileno())

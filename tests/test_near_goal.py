@@ -123,13 +123,24 @@ def test_bad_near_goal_configs_are_refused_by_name(values, words):
         AIPoLConfig(**values)
 
 
-def test_the_constant_u_control_replaces_both_agents_u_but_not_where_the_near_one_acts(fitted):
+def test_the_constant_u_control_replaces_every_u_the_agent_reads_where_the_near_one_acts_too(
+    fitted,
+):
     agent = AIPoL(fitted[1].config).fit(_env(), seed=3)
     goal = agent.near_goal_.counter_demonstrations_[0].observations[0]
+    agent.env.reset()
+    hanging = flat_observation(agent.env)
     threshold = agent._near_threshold
+    assert not agent._switch.is_near(hanging)
     agent.set_pseudo_value(lambda rows: np.zeros(len(rows)))
-    assert agent._near_threshold == threshold and agent._switch.is_near(goal)
+    # The hand-over region is read on the constant U: its threshold is 0, every state is in.
+    assert agent._near_threshold == 0.0
+    assert agent._switch.is_near(goal) and agent._switch.is_near(hanging)
     assert np.all(agent.near_goal_.pseudo_value(goal[None]) == 0.0)
+    assert np.all(agent.pseudo_value(np.stack([goal, hanging])) == 0.0)
+    agent.set_pseudo_value(None)  # back to the fitted U, everywhere
+    assert agent._near_threshold == threshold and not agent._switch.is_near(hanging)
+    assert agent.pseudo_value(goal) == fitted[1].pseudo_value(goal)
 
 
 def test_the_sampling_planner_aims_at_the_near_goal_region_when_asked():

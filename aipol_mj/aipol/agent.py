@@ -68,7 +68,12 @@ from aipol_mj.model import TransitionModel, model_for
 from aipol_mj.ranking import MeanScorer, Ranker, Scorer, ranker_class
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
-from aipol_mj.suite.environment import flat_observation, task_actions
+from aipol_mj.suite.environment import (
+    dm_environment,
+    flat_observation,
+    n_sub_steps,
+    task_actions,
+)
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
 _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
@@ -86,15 +91,10 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
-    needed = config.memory_estimate(
-        len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task)
+    config.check_task_sizes(
+        len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task),
+        memory=_memory_limit(), sub_steps=n_sub_steps(env),
     )
-    limit = _memory_limit()
-    if needed > limit:
-        raise ValueError(
-            f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
-            f"{limit / 2**30:.3g} GiB; lower noise_samples, n_cds, cd_length or q_transitions."
-        )
     return int(seed)
 
 
@@ -146,7 +146,7 @@ class AIPoL:
         Refuses, before any work, a task that lacks the task protocol
         (`aipol_mj.suite.protocol`), a bad seed, and a config whose memory is absurd.
         """
-        env = getattr(env, "dm_env", env)
+        env = dm_environment(env)
         seed = _check_before_work(self.config, env, seed)
         # The kernel matrices here are at most a few hundred rows: one BLAS thread is as fast
         # as several on an idle machine and many times faster on a busy one.
@@ -191,7 +191,7 @@ class AIPoL:
         self.fit_seconds_["total"] = time.perf_counter() - started
 
         self.task_signature_ = persistence.task_signature(env)
-        self._build_policy()
+        self._build_policy(env.task)
         self.bind(env)
         return self
 
@@ -303,28 +303,45 @@ class AIPoL:
             scorer = getattr(self, f"{part}_").scorer()
         return scorer if mapping is None else MappedScorer(mapping, scorer)
 
-    def _build_policy(self) -> None:
+    def _build_policy(self, task) -> None:
+        """The scorers the agent acts on, from its fitted rankers and CDs (``task``: the task
+        they were fitted on, for its mirror symmetry)."""
         self._u_scorer = self._value("u")
+        self._pseudo_value = None  # set_pseudo_value's replacement of U, if any
         if self.config.u_unknown:
             # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
-            known = np.concatenate([cd.observations for cd in self.counter_demonstrations_])
             self._u_scorer = dissipation.KnownRegionScorer(
-                self._u_scorer, self.features_(known), self.config.u_unknown
+                self._u_scorer, self.features_(self._known_observations(task)),
+                self.config.u_unknown,
             )
+        self._fitted_u_scorer = self._u_scorer
         if self.config.model_free:
             self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
-        near = getattr(self, "near_goal_", None)
-        if near is not None:
-            # The fitted U of the near-goal agent decides where it acts, whatever U it plans on.
-            fitted, features = near._u_scorer, near.features_
+        if getattr(self, "near_goal_", None) is not None:  # built already (fit, load)
+            self._set_near_region()
 
-            def value(observations):
-                return fitted(features(observations))
+    def _known_observations(self, task) -> np.ndarray:
+        """The CD states U was fitted on: with ``cd_mirror``, their mirror images too (U is
+        as known at a state's mirror as at the state)."""
+        observations = [cd.observations for cd in self.counter_demonstrations_]
+        if self.config.cd_mirror:
+            signs = observation_symmetry(task)
+            observations = observations + [o * signs for o in observations]
+        return np.concatenate(observations)
 
-            self._near_threshold = near_goal_threshold(
-                value, near.counter_demonstrations_, self.config.near_goal_steps
-            )
-            self._near_region = near_goal_region(value, self._near_threshold)
+    def _set_near_region(self) -> None:
+        """Where the near-goal agent acts: its U (the one it plans on) at least the threshold
+        its CDs give."""
+        near = self.near_goal_
+        scorer, features = near._u_scorer, near.features_
+
+        def value(observations):
+            return scorer(features(observations))
+
+        self._near_threshold = near_goal_threshold(
+            value, near.counter_demonstrations_, self.config.near_goal_steps
+        )
+        self._near_region = near_goal_region(value, self._near_threshold)
 
     # Acting --------------------------------------------------------------------------------
 
@@ -336,7 +353,7 @@ class AIPoL:
         the task the agent was fitted for.
         """
         self._check_fitted()
-        env = getattr(env, "dm_env", env)
+        env = dm_environment(env)
         protocol.check_task(env.task)
         persistence.check_compatible(self.task_signature_, persistence.task_signature(env))
         self._env = env
@@ -356,18 +373,28 @@ class AIPoL:
                 self._switch = NearGoalSwitch(self._planner, near._planner, region)
         return self
 
-    def set_pseudo_value(self, value) -> AIPoL:
-        """Plans with ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U.
+    def set_pseudo_value(self, value: Scorer | None) -> AIPoL:
+        """Acts on ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U; None
+        goes back to the fitted U.
 
-        For control experiments: a constant ``value`` leaves pi_U only the failure ranking of
-        its look-ahead, so comparing with it shows what the learned U itself contributes.
+        ``value`` replaces every U the agent reads: the one it plans on, `pseudo_value`'s,
+        and with a near-goal agent that agent's U and the region where it acts (its
+        threshold recomputed on ``value``). For control experiments: a constant ``value``
+        leaves pi_U only the failure ranking of its look-ahead, so comparing with it shows
+        what the learned U itself contributes. An agent acting on a replaced U cannot be
+        saved (`save` refuses): the file would hold the fitted U, not this one.
         """
         self._check_fitted()
         if self.config.model_free:
             raise ValueError("A model-free agent acts by Q; set_pseudo_value is for pi_U.")
-        self._u_scorer = value
+        if value is not None and not callable(value):
+            raise ValueError(f"value must be a callable on feature rows (B, {self.features_.dim})"
+                             f" -> (B,), or None for the fitted U; got {type(value).__name__}.")
+        self._pseudo_value = value
+        self._u_scorer = self._fitted_u_scorer if value is None else value
         if getattr(self, "near_goal_", None) is not None:
             self.near_goal_.set_pseudo_value(value)
+            self._set_near_region()
         if self._env is not None:
             self.bind(self._env)
         return self
@@ -383,21 +410,47 @@ class AIPoL:
         ``predicted_steps`` counts the control steps the agent's decisions have simulated."""
         return self._model
 
+    def _observations(self, observations: Any) -> np.ndarray:
+        """``observations`` as a float array (..., obs_dim), or a ValueError naming the shape
+        expected (and refusing NaN and infinities, which no scorer ranks)."""
+        obs_dim = sum(size for _, size in self.task_signature_["observation_layout"])
+        expected = f"flat observations of shape (..., {obs_dim})"
+        try:
+            array = np.asarray(observations, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"observations must be {expected} of numbers, got "
+                             f"{type(observations).__name__}.") from None
+        if array.ndim == 0 or array.shape[-1] != obs_dim:
+            raise ValueError(f"observations must be {expected}, got shape {array.shape}.")
+        if not np.isfinite(array).all():
+            raise ValueError(f"observations must be finite {expected}; got NaN or infinity.")
+        return array
+
     def pseudo_value(self, observations: np.ndarray) -> np.ndarray:
-        """U of flat observations (..., obs_dim), shape (...)."""
+        """U of flat observations (..., obs_dim), shape (...): the U the agent acts on.
+
+        A ValueError for another shape, or for NaN or infinite entries.
+        """
         self._check_fitted()
-        observations = np.asarray(observations, dtype=float)
+        observations = self._observations(observations)
+        if observations.size == 0:
+            return np.zeros(observations.shape[:-1])
         features = self.features_(observations.reshape(-1, observations.shape[-1]))
-        return self._u_scorer(features).reshape(observations.shape[:-1])
+        return np.asarray(self._u_scorer(features), dtype=float).reshape(observations.shape[:-1])
 
     def q_value(self, observations: np.ndarray) -> np.ndarray:
-        """Q(s, a) of flat observations (..., obs_dim) for every action: (..., n_actions)."""
+        """Q(s, a) of flat observations (..., obs_dim) for every action: (..., n_actions).
+
+        A ValueError for another shape, or for NaN or infinite entries.
+        """
         self._check_fitted()
         if not self.config.model_free:
             raise ValueError("A model-based agent has no Q; fit with config.model_free=True.")
-        observations = np.asarray(observations, dtype=float)
-        flat = observations.reshape(-1, observations.shape[-1])
+        observations = self._observations(observations)
         n_actions = len(self.actions_)
+        if observations.size == 0:
+            return np.zeros(observations.shape[:-1] + (n_actions,))
+        flat = observations.reshape(-1, observations.shape[-1])
         rows = q_rows(
             self.features_,
             np.repeat(flat, n_actions, axis=0),
@@ -435,7 +488,7 @@ class AIPoL:
         physics, which must show ``observation`` (a ValueError says otherwise).
         """
         self._check_fitted()
-        observation = flatten_observation(observation)
+        observation = self._observations(flatten_observation(observation))
         if self.config.model_free:
             return self._q_policy(observation)
         if state is not None:
@@ -460,7 +513,7 @@ class AIPoL:
         self._check_fitted()
         if self._env is None:
             raise ValueError("The agent is bound to no env; call agent.bind(env) first.")
-        return self._env
+        return dm_environment(self._env)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "u_"):
@@ -486,12 +539,24 @@ class AIPoL:
         if hasattr(self, "q_"):
             rankers["q"] = self.q_
         if getattr(self, "near_goal_", None) is not None:
-            rankers["near_u"] = self.near_goal_.u_
+            # Every ranker of the near-goal agent's U ('near_u', 'near_u_1', ...).
+            rankers.update({f"near_{name}": ranker
+                            for name, ranker in self.near_goal_._rankers().items()})
         return rankers
 
     def save(self, path: str | Path) -> Path:
-        """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path."""
+        """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path.
+
+        Refuses (a ValueError) an agent acting on a U given to `set_pseudo_value`: the file
+        holds what `fit` learned, so it would reload as another agent.
+        """
         self._check_fitted()
+        if getattr(self, "_pseudo_value", None) is not None:
+            raise ValueError(
+                "This agent acts on a U given to set_pseudo_value, which an agent file cannot "
+                "hold (it keeps the fitted U); call set_pseudo_value(None) to save the fitted "
+                "agent."
+            )
         metadata = {
             "config": self.config.to_dict(),
             "task": self.task_signature_,
@@ -502,9 +567,11 @@ class AIPoL:
 
     @classmethod
     def _restore(
-        cls, path, config: AIPoLConfig, task: dict, arrays: dict[str, np.ndarray], rankers: dict
+        cls, path, config: AIPoLConfig, task: dict, arrays: dict[str, np.ndarray], rankers: dict,
+        prefix: str = "",
     ) -> AIPoL:
-        """An agent of ``config`` from a file's arrays and rankers (not yet bound)."""
+        """An agent of ``config`` from a file's arrays and rankers (not yet bound); ``prefix``:
+        that of the rankers' names in the file (the near-goal agent's 'near_')."""
         agent = cls(config)
         agent.task_signature_ = task
         for name, attribute in _ARRAYS.items():
@@ -525,7 +592,8 @@ class AIPoL:
             scales is not None and scales.shape == (config.u_ensemble,)
         ):
             raise ValueError(f"{path} is an incomplete AIPoL agent file: u_ensemble="
-                             f"{config.u_ensemble} needs the rankers {names} and, above 1, "
+                             f"{config.u_ensemble} needs the rankers "
+                             f"{[prefix + name for name in names]} and, above 1, "
                              "the array 'u_scales' of that length.")
         agent.u_members_ = [rankers[name] for name in names]
         agent.u_ = agent.u_members_[0]
@@ -534,15 +602,27 @@ class AIPoL:
         return agent
 
     @classmethod
-    def load(cls, path: str | Path, env: control.Environment | None = None) -> AIPoL:
+    def load(
+        cls,
+        path: str | Path,
+        env: control.Environment | None = None,
+        task_kwargs: Mapping[str, Any] | None = None,
+    ) -> AIPoL:
         """Reads an agent written by `save`, and binds it to ``env``.
 
-        Without ``env``, a suite task's env is built with ``aipol_mj.suite.load`` (default
-        task arguments). Raises a ValueError for a file that is not a readable AIPoL file
-        (truncated, altered, inconsistent) or that was made for another task than ``env``'s.
+        Without ``env``, the file's suite task is built with ``aipol_mj.suite.load`` and the
+        task arguments the agent was fitted with (friction, speed, action set, time limit,
+        start; a file written before they were recorded: the defaults), updated by
+        ``task_kwargs`` (``random``, or an episode setting such as ``start``). Raises a
+        ValueError for a file that is not a readable AIPoL file (truncated, altered,
+        inconsistent), or that was made for another task than ``env``'s (its class, or a
+        task argument such as the friction: the message names the file's value and the
+        env's).
         """
+        if env is not None and task_kwargs is not None:
+            raise ValueError("Give AIPoL.load an env or the task_kwargs to build one, not both.")
         metadata, arrays, rankers = persistence.read(path)
-        config = persistence.checked(path, AIPoLConfig.from_dict, metadata["config"])
+        config = persistence.checked(path, AIPoLConfig.from_saved, metadata["config"])
         agent = cls._restore(path, config, metadata["task"], arrays, rankers)
         agent.fit_seconds_ = metadata["fit_seconds"]
         if metadata["q_constraints_available"] is not None:
@@ -553,13 +633,20 @@ class AIPoL:
                 raise ValueError(f"{path} is an incomplete AIPoL agent file: a near-goal config "
                                  "without the ranker 'near_u'.")
             near_arrays = {k[len(_NEAR):]: v for k, v in arrays.items() if k.startswith(_NEAR)}
+            near_rankers = {k[len("near_"):]: v for k, v in rankers.items()
+                            if k.startswith("near_")}
             agent.near_goal_ = cls._restore(
-                path, config.near_goal_config(), metadata["task"], near_arrays,
-                {"u": rankers["near_u"]},
+                path, config.near_goal_config(), metadata["task"], near_arrays, near_rankers,
+                prefix="near_",
             )
             agent.near_goal_.fit_seconds_ = {}
-            agent.near_goal_._build_policy()
-        agent._build_policy()
         if env is None:
-            env = persistence.load_env(agent.task_signature_, path)
+            env = persistence.load_env(agent.task_signature_, path, dict(task_kwargs or {}))
+        env = dm_environment(env)
+        # The env's task first: the policy reads its symmetry (cd_mirror).
+        protocol.check_task(env.task)
+        persistence.check_compatible(agent.task_signature_, persistence.task_signature(env), path)
+        if agent.near_goal_ is not None:
+            agent.near_goal_._build_policy(env.task)
+        agent._build_policy(env.task)
         return agent.bind(env)

@@ -44,7 +44,7 @@ class NearGoalSwitch:
     """pi_U of two agents: ``near`` where ``region`` holds the observation, else ``far``.
 
     A planner that keeps a plan between calls (the sampling planner) is reset when it takes
-    over again, since its plan is as old as the near agent's turn.
+    over from the other one, either way, since its plan is as old as the other's turn.
 
     Args:
       far: The agent's own planner (state -> action index).
@@ -64,10 +64,10 @@ class NearGoalSwitch:
         return bool(self.region(np.asarray(observation, dtype=float)[None])[0])
 
     def __call__(self, state: np.ndarray, observation: np.ndarray) -> int:
-        if self.is_near(observation):
-            self.near_acting = True
-            return int(self.near(state))
-        if self.near_acting and callable(getattr(self.far, "reset", None)):
-            self.far.reset()
-        self.near_acting = False
-        return int(self.far(state))
+        near = self.is_near(observation)
+        if near != self.near_acting:  # a hand-over: the planner taking over forgets its plan
+            planner = self.near if near else self.far
+            if callable(getattr(planner, "reset", None)):
+                planner.reset()
+        self.near_acting = near
+        return int((self.near if near else self.far)(state))

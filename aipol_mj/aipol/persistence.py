@@ -1,7 +1,8 @@
 """The file format of a fitted AIPoL agent: one ``.npz`` of plain arrays, never a pickle.
 
-Layout: ``metadata`` (UTF-8 JSON as uint8: format version, config, the task's signature,
-each ranker's registered name, parameters and scalar attributes), one array per learned array
+Layout: ``metadata`` (UTF-8 JSON as uint8: format version, config, the task's signature with
+its arguments (`task_arguments`: friction, speed, action set...), each ranker's registered
+name, parameters and scalar attributes), one array per learned array
 (the agent's own, and ``ranker/<name>/<attribute>`` for each ranker's declared
 ``fitted_state()``), and ``sha256``, a digest of all of them. Reading checks the digest, so
 a truncated or altered file raises a ValueError instead of loading something else than what
@@ -13,7 +14,10 @@ matching digest.
 from __future__ import annotations
 
 import hashlib
+import importlib
+import inspect
 import json
+import math
 import os
 import zipfile
 from pathlib import Path
@@ -24,14 +28,76 @@ from dm_control.rl import control
 
 from aipol_mj import archive, suite
 from aipol_mj.ranking import Ranker, ranker_name, restore_ranker
+from aipol_mj.suite import dm_control_tasks
 
 FORMAT = "aipol_mj.AIPoL"
 FORMAT_VERSION = 1
 _SUITE_MODULE = "aipol_mj.suite."
 
 
+#: Task arguments that set up an episode (its length, its start, whether success ends it), not
+#: the task the agent learned: recorded and rebuilt by `load_env`, but not compared by
+#: `check_compatible`, so that an agent may play episodes of other lengths or from other starts.
+EPISODE_ARGUMENTS = ("time_limit", "start", "stop_on_success")
+# A task keeps its named action set as `action_set`; `actions` are that set's rows.
+_ARGUMENT_ATTRIBUTES = {"actions": "action_set"}
+_NOT_ARGUMENTS = ("random", "environment_kwargs")
+
+
+def _task_factory(domain: str, task_name: str):
+    """The factory ``suite.load`` builds ``domain/task_name`` with, and the arguments it takes
+    besides the factory's own (dm_control's tasks: those of `AIPoLTask`)."""
+    if domain.startswith(dm_control_tasks.PREFIX):
+        name = domain[len(dm_control_tasks.PREFIX):]
+        module = importlib.import_module(f"dm_control.suite.{name}")
+        return module.SUITE[task_name], ("start", "actions")
+    if domain in suite.TASKS_BY_DOMAIN:
+        return importlib.import_module(f"{_SUITE_MODULE}{domain}").SUITE[task_name], ()
+    return suite._REFERENCE[domain][task_name], ()
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as JSON (arrays as lists), or None when it is not plain data."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value if isinstance(value, (str, bool, int, float, list)) else None
+
+
+def task_arguments(env: control.Environment, domain: str | None, task_name: str | None
+                   ) -> dict[str, Any] | None:
+    """The arguments of ``suite.load(domain, task_name, task_kwargs=...)`` that built a task
+    like ``env``'s, read back from the env (``time_limit``; None: no limit) and its task (the
+    others, but ``random``); None for a task the suite does not build."""
+    try:
+        factory, extra = _task_factory(domain, task_name)
+    except (KeyError, ModuleNotFoundError, AttributeError, TypeError):
+        return None
+    task = env.task
+    names = [n for n in inspect.signature(factory).parameters if n not in _NOT_ARGUMENTS]
+    arguments = {}
+    for name in dict.fromkeys([*names, *extra]):
+        if name == "time_limit":
+            steps = float(getattr(env, "_step_limit", math.inf))
+            limit = steps * float(env.control_timestep())
+            arguments[name] = float(f"{limit:.12g}") if math.isfinite(limit) else None
+            continue
+        attribute = _ARGUMENT_ATTRIBUTES.get(name)
+        if attribute is None or not hasattr(task, attribute):
+            attribute = name
+        if hasattr(task, attribute):
+            value = _plain(getattr(task, attribute))
+            if value is not None:
+                arguments[name] = value
+    return arguments
+
+
 def task_signature(env: control.Environment) -> dict[str, Any]:
-    """What identifies the task an agent was fitted for: class, observations, actions."""
+    """What identifies the task an agent was fitted for: class, arguments (`task_arguments`),
+    observations, actions, control step."""
     task = env.task
     # A wrapped task (dm_control's, made AIPoL-ready) is identified by the task it wraps.
     task_class = type(getattr(task, "inner", task))
@@ -45,7 +111,7 @@ def task_signature(env: control.Environment) -> dict[str, Any]:
         # A domain with one task names it; otherwise the task is left open.
         task_name = tasks[0] if len(tasks) == 1 else None
     layout = [[key, int(np.prod(spec.shape))] for key, spec in env.observation_spec().items()]
-    return {
+    signature = {
         "domain": domain,
         "task": task_name,
         "task_class": f"{task_class.__module__}.{task_class.__qualname__}",
@@ -53,31 +119,59 @@ def task_signature(env: control.Environment) -> dict[str, Any]:
         "actions": np.asarray(task.actions, dtype=float).tolist(),
         "control_timestep": float(env.control_timestep()),
     }
+    arguments = task_arguments(env, domain, task_name)
+    if arguments is not None:  # files of a task the suite does not build have none
+        signature["task_kwargs"] = arguments
+    return signature
 
 
-def check_compatible(expected: dict[str, Any], actual: dict[str, Any]) -> None:
-    """Raises a ValueError naming what differs between two task signatures."""
+def _same(a: Any, b: Any) -> bool:
+    """Whether two task arguments (JSON values) are the same: numbers to rounding."""
+    if isinstance(a, bool) or isinstance(b, bool) or isinstance(a, str) or isinstance(b, str):
+        return a == b
+    if a is None or b is None:
+        return a is b
+    try:
+        return bool(np.shape(a) == np.shape(b) and np.allclose(a, b, rtol=1e-9, atol=0.0))
+    except (TypeError, ValueError):
+        return a == b
+
+
+def check_compatible(
+    expected: dict[str, Any], actual: dict[str, Any], source: str | os.PathLike | None = None
+) -> None:
+    """Raises a ValueError naming what differs between the task signature an agent was fitted
+    for (``expected``; read from the file ``source`` if given) and an env's (``actual``).
+
+    Task arguments are compared where both signatures record them (files written before
+    they were recorded have none), but the `EPISODE_ARGUMENTS`.
+    """
+    where = "for the agent" if source is None else "in the file"
     problems = []
+
+    def differs(what: str, mine: Any, theirs: Any) -> None:
+        problems.append(f"{what} {mine} {where}, {theirs} in this env")
+
     if expected["task_class"] != actual["task_class"]:
-        problems.append(f"task {actual['task_class']} instead of {expected['task_class']}")
+        differs("task", expected["task_class"], actual["task_class"])
+    mine, theirs = expected.get("task_kwargs") or {}, actual.get("task_kwargs") or {}
+    for name in sorted(set(mine) & set(theirs) - set(EPISODE_ARGUMENTS)):
+        if expected["task_class"] == actual["task_class"] and not _same(mine[name], theirs[name]):
+            differs(name, repr(mine[name]), repr(theirs[name]))
     if expected["observation_layout"] != actual["observation_layout"]:
-        problems.append(
-            f"observations {actual['observation_layout']} instead of "
-            f"{expected['observation_layout']}"
-        )
+        differs("observations", expected["observation_layout"], actual["observation_layout"])
     same_actions = np.shape(expected["actions"]) == np.shape(actual["actions"]) and np.allclose(
         expected["actions"], actual["actions"]
     )
-    if not same_actions:
-        problems.append(f"actions {actual['actions']} instead of {expected['actions']}")
+    if not same_actions and not any(p.startswith("actions ") for p in problems):
+        differs("actions", expected["actions"], actual["actions"])
     if not np.isclose(expected["control_timestep"], actual["control_timestep"]):
-        problems.append(
-            f"control timestep {actual['control_timestep']} s instead of "
-            f"{expected['control_timestep']} s"
-        )
+        differs("control timestep", f"{expected['control_timestep']} s",
+                f"{actual['control_timestep']} s")
     if problems:
+        agent = "The agent" if source is None else f"The agent of {source}"
         raise ValueError(
-            "The agent was fitted for another task than this env's: " + "; ".join(problems) + "."
+            f"{agent} was fitted for another task than this env's: " + "; ".join(problems) + "."
         )
 
 
@@ -274,12 +368,27 @@ def _signature_problem(task: dict) -> str | None:
     if isinstance(step, bool) or not isinstance(step, (int, float)) or not 0 < step < np.inf:
         return f"'control_timestep' {step!r} is not a positive number of seconds"
     actions = task["actions"]
-    rows = actions if isinstance(actions, list) else None
-    if not rows or not all(isinstance(r, list) and r and len(r) == len(rows[0]) and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in r
-    ) for r in rows):
+    if not _finite_rows(actions):
         return "'actions' are not rows of finite numbers"
+    arguments = task.get("task_kwargs", {})
+    if not isinstance(arguments, dict):
+        return "'task_kwargs' is not a dict"
+    for name, value in arguments.items():
+        plain = value is None or isinstance(value, (str, bool)) or (
+            isinstance(value, (int, float)) and math.isfinite(value)
+        )
+        if not (plain or _finite_rows(value)):
+            return f"task argument {name!r} is {value!r}, not a plain value"
     return None
+
+
+def _finite_rows(rows: Any) -> bool:
+    """Whether ``rows`` is a non-empty list of equal, non-empty lists of finite numbers."""
+    return isinstance(rows, list) and bool(rows) and all(
+        isinstance(r, list) and r and len(r) == len(rows[0]) and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in r
+        ) for r in rows
+    )
 
 
 def _read_ranker(path: Path, name: str, parts: Any, arrays: dict[str, np.ndarray]) -> Ranker:
@@ -301,11 +410,18 @@ def _read_ranker(path: Path, name: str, parts: Any, arrays: dict[str, np.ndarray
         raise ValueError(f"{path}: ranker {name!r} {error}.") from None
 
 
-def load_env(signature: dict[str, Any], path: str | os.PathLike) -> control.Environment:
-    """The suite env an agent file was made for (default task arguments)."""
+def load_env(
+    signature: dict[str, Any], path: str | os.PathLike, task_kwargs: dict | None = None
+) -> control.Environment:
+    """The suite env an agent file was made for: its task with the file's task arguments
+    (default ones for a file that records none), updated by ``task_kwargs`` (``random``)."""
     if signature.get("domain") is None or signature.get("task") is None:
         raise ValueError(
             f"{path} was fitted on {signature['task_class']}, not a task aipol_mj.suite can "
             "build; pass env= to AIPoL.load."
         )
-    return suite.load(signature["domain"], signature["task"])
+    arguments = dict(signature.get("task_kwargs") or {})
+    if arguments.get("time_limit", 0.0) is None:  # recorded as None: no limit
+        arguments["time_limit"] = math.inf
+    arguments.update(task_kwargs or {})
+    return suite.load(signature["domain"], signature["task"], task_kwargs=arguments)
