@@ -214,11 +214,11 @@ def test_the_two_tails_have_their_own_names():
 def test_a_dict_written_with_one_tail_is_read_as_it_acted():
     old = AIPoLConfig().to_dict()
     del old["q_tail"], old["ranker"], old["planner"], old["planner_options"]
-    free = AIPoLConfig.from_dict({**old, "model_free": True, "tail": 10, "tail_top": 1,
-                                  "lookahead": 2, "q_horizon": 2})
+    free = AIPoLConfig.from_saved({**old, "model_free": True, "tail": 10, "tail_top": 1,
+                                   "lookahead": 2, "q_horizon": 2})
     assert (free.q_tail, free.tail, free.tail_top, free.lookahead) == (10, 0, 0, 1)
     assert free.q_horizon == 2
-    based = AIPoLConfig.from_dict({**old, "q_gamma": 0.03, "tail": 10})
+    based = AIPoLConfig.from_saved({**old, "q_gamma": 0.03, "tail": 10})
     assert (based.q_gamma, based.tail) == (AIPoLConfig().q_gamma, 10)
 
 

@@ -112,7 +112,9 @@ def test_mean_scorer_and_the_config_refuse_bad_values():
         MeanScorer([double, negate], [1.0, 0.0])
     with pytest.raises(ValueError, match="u_ensemble"):
         AIPoLConfig(u_ensemble=0)
-    small, large = (AIPoLConfig(n_cds=2, u_ensemble=k).memory_estimate(4, 3, 0) for k in (1, 3))
+    # The CDs' part of the estimate (the first): the planner's does not scale with U.
+    small, large = (AIPoLConfig(n_cds=2, u_ensemble=k).memory_parts(4, 3, 0)[0][2]
+                    for k in (1, 3))
     assert large == 3 * small
 
 

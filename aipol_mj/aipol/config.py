@@ -11,7 +11,10 @@ measured not to work on this package's features or physics; each such difference
 Validation is declarative: ``CONSTRAINTS`` holds one constraint per field (as scikit-learn's
 ``_parameter_constraints``), and one cross-field check refuses a field the agent would ignore
 (Q's fields in a model-based agent, a planner's in a model-free one, ``tail_top`` without a
-tail, ``u_gamma`` beside the quadratic map), naming both fields.
+tail, ``u_gamma`` beside the quadratic map), naming both fields. The near-goal agent's fields
+(``near_goal``) pass the same checks. A config holds plain values only: numpy scalars become
+Python ones and mappings read-only copies (``aipol_mj.aipol.params.plain``), so that its
+``to_dict`` is JSON and nothing outside it can change it.
 """
 
 from __future__ import annotations
@@ -26,8 +29,19 @@ from aipol_mj.aipol.dissipation import DAMPING_MODES
 from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.aipol.feature_maps import FEATURE_MAPS
 from aipol_mj.aipol.features import FEATURE_UNITS
-from aipol_mj.aipol.params import Fields, Flag, Integer, Options, Real, Text, check_table
-from aipol_mj.aipol.planners import PLANNERS, noise_horizon, planner_entry
+from aipol_mj.aipol.params import (
+    Fields,
+    Flag,
+    FrozenMap,
+    Integer,
+    Options,
+    Real,
+    Text,
+    check_table,
+    plain,
+    thawed,
+)
+from aipol_mj.aipol.planners import PLANNERS, branch_batch, noise_horizon, planner_entry
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
 
@@ -53,6 +67,9 @@ class TaskRule:
     values: Mapping[str, Any]
     why: str
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "values", plain(self.values))  # read-only, as the config
+
     def applies(self, task_kwargs: Mapping[str, Any]) -> bool:
         try:
             return float(task_kwargs[self.task_kwarg]) < self.threshold
@@ -77,6 +94,11 @@ class Defaults:
     package: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     model_free: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     task_rules: tuple[TaskRule, ...] = ()
+
+    def __post_init__(self) -> None:
+        # Read-only copies: a caller cannot change the defaults of every later config.
+        for name in ("table_1", "text", "package", "model_free"):
+            object.__setattr__(self, name, plain(getattr(self, name)))
 
 
 DEFAULTS: dict[str, Defaults] = {
@@ -305,10 +327,10 @@ class AIPoLConfig:
     planner: str = "greedy"
     """The planner, a name of ``aipol_mj.aipol.planners.PLANNERS`` ('greedy': Eq. 5-6;
     'sampling': receding-horizon sampling, ``aipol_mj.aipol.sampling``)."""
-    planner_options: dict = dataclasses.field(default_factory=dict, hash=False)
+    planner_options: Mapping[str, Any] = dataclasses.field(default_factory=FrozenMap, hash=False)
     """Options a planner declares in its ``PLANNERS`` entry (the greedy planner has none; the
     sampling planner's: method, sequences, segments, segment_steps, replan, mutations,
-    iterations, along, seed)."""
+    iterations, along, seed), given as a dict and held as a read-only copy."""
     lookahead: int = 1
     """Control steps looked ahead per decision (2 for the bicycle, Sec. 4.3)."""
     hold: int = 1
@@ -321,11 +343,12 @@ class AIPoLConfig:
     U without the tail, that get the tail (0: all |A|^(lookahead - 1) of them)."""
     noise_samples: int = 0
     """k noise draws averaged per branch (Eq. 6); 0 plans on the noise-free model (Eq. 5)."""
-    near_goal: dict | None = dataclasses.field(default=None, hash=False)
-    """The fields of a second, model-based AIPoL agent (``AIPoLConfig(**near_goal)``) fitted on
-    the same task that acts near the goal, e.g. a balance recipe under a swing-up's: where its
-    U is at least that of its CDs' states ``near_goal_steps`` steps from the goal, it plans,
-    elsewhere this agent's planner does. None: one agent."""
+    near_goal: Mapping[str, Any] | None = dataclasses.field(default=None, hash=False)
+    """The fields of a second, model-based AIPoL agent (``AIPoLConfig(**near_goal)``, checked as
+    any config, held as a read-only copy) fitted on the same task that acts near the goal,
+    e.g. a balance recipe under a swing-up's: where its U is at least that of its CDs' states
+    ``near_goal_steps`` steps from the goal, it plans, elsewhere this agent's planner does.
+    None: one agent."""
     near_goal_steps: int = 60
     """Steps along the near-goal agent's CDs (median over them) that bound where it acts."""
 
@@ -357,10 +380,14 @@ class AIPoLConfig:
     """Start of the random-controller episodes: a name of ``task.STARTS``."""
 
     def __post_init__(self) -> None:
+        # Plain values first: numpy scalars as Python ones (to_dict is JSON), mappings as
+        # read-only copies (neither the caller's dict nor a module's defaults can change it).
+        for field in dataclasses.fields(self):
+            object.__setattr__(self, field.name, plain(getattr(self, field.name)))
         check_table(CONSTRAINTS, vars(self))
         entry = planner_entry(self.planner)
         options = self.planner_options
-        if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+        if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
             raise ValueError(f"planner_options must be a dict of option names, got {options!r}.")
         unknown = sorted(set(options) - set(entry.options))
         if unknown:
@@ -392,23 +419,87 @@ class AIPoLConfig:
         for name, why in (("near_goal", "one hand-over"), ("model_free", "it plans")):
             if values.get(name, getattr(AIPoLConfig, name)) not in (None, False):
                 raise ValueError(f"near_goal cannot set {name}={values[name]!r} ({why}).")
-        try:
-            return AIPoLConfig.from_dict(dict(values))
+        try:  # checked as any config: the same constraints and cross-field check
+            return AIPoLConfig.from_dict(values)
         except ValueError as error:
             raise ValueError(f"near_goal: {error}") from None
 
-    def memory_estimate(self, obs_dim: int, n_actions: int, noise_dim: int) -> int:
-        """Bytes the largest arrays of ``fit`` and of the planner take, roughly (float64),
-        on a task of these sizes."""
-        rows = self.u_ensemble * self.n_cds * self.cd_length * (2 if self.cd_mirror else 1)
-        rows *= obs_dim
+    def memory_parts(
+        self, obs_dim: int, n_actions: int, noise_dim: int, sub_steps: int = 1
+    ) -> list[tuple[str, str, int]]:
+        """(what, the fields that scale it with their values, bytes) of each of the largest
+        arrays of ``fit`` and of the planner, roughly (float64), on a task of these sizes
+        (``sub_steps``: physics steps per control step); the near-goal agent's included."""
+        cds = self.u_ensemble * self.n_cds * self.cd_length * (2 if self.cd_mirror else 1)
+        parts = [("the counter-demonstrations",
+                  self._shown("n_cds", "cd_length", "u_ensemble"), 8 * cds * obs_dim)]
+        step = _step_bytes(obs_dim, noise_dim, sub_steps)
         if self.model_free:
-            rows += 3 * self.q_transitions * obs_dim
-        else:
-            noise = self.noise_samples * noise_horizon(self) * noise_dim
-            # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
-            rows += noise * (1 + n_actions**self.lookahead)
-        return 8 * rows
+            # Q's traces: ceil(q_transitions / (q_episode_length - 1)) whole episodes rolled
+            # out in one batch, then every transition they hold (q_episode_length - 1 each,
+            # more than q_transitions where one episode is longer) as Q's triplets and
+            # feature rows: s, s^(h) and their features, U at both, the action.
+            episodes = -(-self.q_transitions // (self.q_episode_length - 1))
+            collected = episodes * (self.q_episode_length - 1)
+            parts.append(("Q's random-controller traces",
+                          self._shown("q_transitions", "q_episode_length"),
+                          episodes * self.q_episode_length * step
+                          + 8 * collected * (4 * obs_dim + 3)))
+            return parts
+        horizon = noise_horizon(self)
+        draws = self.noise_samples if noise_dim else 0
+        parts.append(("the noise draws", self._shown("noise_samples"),
+                      8 * draws * horizon * noise_dim))
+        rows, steps, shown = branch_batch(self, n_actions)
+        if draws:
+            shown += f", {self._shown('noise_samples')}"
+        # Every branch of a decision (each noise draw its own) rolled out in one batch.
+        parts.append((f"the {self.planner} planner's branches", shown,
+                      rows * max(draws, 1) * steps * step))
+        near = self.near_goal_config()
+        if near is not None:
+            parts += [(f"the near-goal agent's {what.removeprefix('the ')}", f"near_goal {shown}",
+                       size)
+                      for what, shown, size in near.memory_parts(
+                          obs_dim, n_actions, noise_dim, sub_steps)]
+        return parts
+
+    def memory_estimate(
+        self, obs_dim: int, n_actions: int, noise_dim: int, sub_steps: int = 1
+    ) -> int:
+        """Bytes the largest arrays of ``fit`` and of the planner take, roughly (float64),
+        on a task of these sizes (`memory_parts`, summed: they are held together)."""
+        return sum(size for _, _, size in self.memory_parts(
+            obs_dim, n_actions, noise_dim, sub_steps))
+
+    def check_task_sizes(
+        self, obs_dim: int, n_actions: int, noise_dim: int, memory: int, sub_steps: int = 1
+    ) -> None:
+        """Refuses, before any work, what this config cannot do on a task of these sizes: a
+        ``tail_top`` beyond the continuations of a first action, or arrays beyond ``memory``
+        bytes (`memory_estimate`); a one-line ValueError names the fields."""
+        for config, prefix in ((self, ""), (self.near_goal_config(), "near_goal ")):
+            if config is None or not config.tail or config.model_free:
+                continue
+            continuations = n_actions ** (config.lookahead - 1)
+            if config.tail_top > continuations:
+                raise ValueError(
+                    f"{prefix}tail_top must lie in [0, {continuations}] on this task (the "
+                    f"|A|^(lookahead - 1) = {n_actions}^{config.lookahead - 1} continuations "
+                    f"of each first action; 0: all), got {config.tail_top!r}."
+                )
+        parts = self.memory_parts(obs_dim, n_actions, noise_dim, sub_steps)
+        needed = sum(size for _, _, size in parts)
+        if needed > memory:
+            what, fields, size = max(parts, key=lambda part: part[2])
+            raise ValueError(
+                f"This config needs about {needed / 2**30:.3g} GiB, more than this machine's "
+                f"{memory / 2**30:.3g} GiB; {size / 2**30:.3g} GiB of it for {what} "
+                f"({fields}): lower them."
+            )
+
+    def _shown(self, *names: str) -> str:
+        return ", ".join(f"{name}={getattr(self, name)!r}" for name in names)
 
     def _check_used(self) -> None:
         """The cross-field check: one ValueError naming every field the agent would ignore."""
@@ -466,26 +557,39 @@ class AIPoLConfig:
         return cls(**_without_ignored(dict(record), overrides))
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Every field, as plain (JSON) values and dicts; `from_dict` gives the config back."""
+        return {f.name: thawed(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> AIPoLConfig:
-        """Inverse of `to_dict`; unknown keys raise a ValueError.
-
-        A dict written before ``q_tail`` (one ``tail`` for both kinds of agent) is read as
-        it acted: a model-free agent's tail was its traces' ``q_tail``, and the fields its
-        kind ignored are left at their defaults.
-        """
+    def from_dict(cls, values: Mapping[str, Any]) -> AIPoLConfig:
+        """Inverse of `to_dict`, as strict as ``AIPoLConfig(**values)``: unknown keys and
+        every value the constructor refuses raise a ValueError (`from_saved` reads the
+        configs of agent files, old ones included)."""
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - names)
+        if not isinstance(values, Mapping):
+            raise ValueError(f"An AIPoLConfig dict must be a dict of fields, got {values!r}.")
+        unknown = sorted(set(values) - names, key=str)
         if unknown:
             raise ValueError(f"Unknown AIPoLConfig fields {unknown}; valid: {sorted(names)}.")
-        if "q_tail" not in values:
-            values = dict(values)
-            if values.get("model_free") is True:
-                values["q_tail"] = values.get("tail", 0)
-            values = _without_ignored(values, {})
         return cls(**values)
+
+    @classmethod
+    def from_saved(cls, values: Mapping[str, Any]) -> AIPoLConfig:
+        """The config of an agent file's metadata (``AIPoL.save`` writes `to_dict`).
+
+        A config written before ``q_tail`` (one ``tail`` for both kinds of agent) is read as
+        it acted: a model-free agent's tail was its traces' ``q_tail``, and the fields its
+        kind ignored are left at their defaults. A ``near_goal`` without ``q_tail`` was read
+        that way too (it is left as it acted); everything else is as strict as `from_dict`.
+        """
+        values = dict(values)
+        if "q_tail" not in values:
+            values = _as_acted(values)
+        near = values.get("near_goal")
+        if isinstance(near, Mapping) and "q_tail" not in near:
+            values["near_goal"] = {key: value for key, value in _as_acted(dict(near)).items()
+                                   if key in near}
+        return cls.from_dict(values)
 
 
 def _ignored(config: Any) -> list[tuple[str, str]]:
@@ -529,8 +633,22 @@ def _without_ignored(values: dict[str, Any], overrides: dict[str, Any]) -> dict[
             return values
         if not dropped:
             return values
-        for name in dropped:
+        for name in dict.fromkeys(dropped):  # a field two rules ignore is named twice
             del values[name]
+
+
+def _step_bytes(obs_dim: int, noise_dim: int, sub_steps: int) -> int:
+    """Bytes one predicted control step of a batched rollout holds, roughly (float64): its
+    action index and action, its noise, its observation, and per physics step its control
+    and recorded observation (``aipol_mj.model``; measured within 10 % on the mountain car)."""
+    return 8 * (2 + noise_dim + obs_dim + sub_steps * (1 + obs_dim))
+
+
+def _as_acted(values: dict[str, Any]) -> dict[str, Any]:
+    """A config dict written before ``q_tail``, as the agent that wrote it acted."""
+    if values.get("model_free") is True:
+        values["q_tail"] = values.get("tail", 0)
+    return _without_ignored(values, {})
 
 
 #: Suite domains that run another domain's defaults: the paper's own bicycle, the bicycle's.

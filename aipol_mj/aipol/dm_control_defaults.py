@@ -10,7 +10,10 @@ cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 from typing import Any
+
+from aipol_mj.aipol.params import plain
 
 # Near an unstable equilibrium: mirrored CDs from the target and a quadratic (LQR-like) U;
 # a 2-step look-ahead, each action held 2 steps, then a 30-step neutral tail on the best
@@ -38,7 +41,7 @@ _SWING = dict(
 )
 
 #: (domain, task) of dm_control, as ``RECIPES`` keys them -> AIPoLConfig fields.
-DM_CONTROL_DEFAULTS: dict[tuple[str, str], dict[str, Any]] = {
+DM_CONTROL_DEFAULTS: dict[tuple[str, str], Mapping[str, Any]] = {
     ("cartpole", "balance"): _BALANCE,
     # The swing-up hands over to the balance recipe (with a 50-step tail) where that one's U
     # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.near_goal); U
@@ -63,3 +66,6 @@ DM_CONTROL_DEFAULTS.update(
      for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
                           ("acrobot", "swingup"))}
 )
+# Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
+# change the recipe of every later config.
+DM_CONTROL_DEFAULTS.update({key: plain(values) for key, values in DM_CONTROL_DEFAULTS.items()})

@@ -21,8 +21,8 @@ from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite.environment import neutral_action
 
-__all__ = ["PLANNERS", "Planner", "PlannerEntry", "PlanningProblem", "build_planner",
-           "noise_horizon", "planner_entry"]
+__all__ = ["PLANNERS", "Planner", "PlannerEntry", "PlanningProblem", "branch_batch",
+           "build_planner", "noise_horizon", "planner_entry"]
 
 
 def _greedy(problem: PlanningProblem) -> ValueGreedyPolicy:
@@ -41,6 +41,35 @@ def _check_sampling(p: Mapping[str, Any]) -> None:
     if p["replan"] > horizon:
         raise ValueError(f"planner_options replan must lie in [1, segments * segment_steps = "
                          f"{horizon}], got {p['replan']!r}.")
+    if p["method"] != "cem" and p["iterations"] != 1:
+        raise ValueError(f"planner_options iterations={p['iterations']!r} with method="
+                         f"{p['method']!r} (only 'cem' runs several batches per replan; leave "
+                         "iterations at 1).")
+
+
+def _greedy_batch(p: Mapping[str, Any], n_actions: int) -> tuple[int, int, str]:
+    steps = branch_horizon(p["lookahead"], p["hold"], p["tail"])
+    if p["tail_top"] and p["tail"] and p["lookahead"] > 1:
+        steps += branch_horizon(p["lookahead"], p["hold"])  # the branches without the tail
+    shown = ", ".join(f"{name}={p[name]!r}" for name in ("lookahead", "hold", "tail"))
+    return n_actions ** p["lookahead"], steps, shown
+
+
+def _sampling_batch(p: Mapping[str, Any], n_actions: int) -> tuple[int, int, str]:
+    names = ("sequences", "mutations", "segments", "segment_steps")
+    shown = ", ".join(f"{name}={p[name]!r}" for name in names)
+    return 1 + p["mutations"] + p["sequences"], p["segments"] * p["segment_steps"], (
+        f"planner_options {shown}"
+    )
+
+
+#: Planner name -> its parameters and the task's action count -> (branches, control steps
+#: each, the fields that scale them) of its largest batched rollout, for the config's memory
+#: estimate (a planner not listed: one branch per action over its horizon).
+_BATCHES: dict[str, Callable[[Mapping[str, Any], int], tuple[int, int, str]]] = {
+    "greedy": _greedy_batch,
+    "sampling": _sampling_batch,
+}
 
 
 #: Planner name -> entry (``AIPoLConfig.planner``).
@@ -75,6 +104,18 @@ def noise_horizon(config: Any) -> int:
     """Control steps the noise draws of ``config``'s planner must cover."""
     entry = planner_entry(config.planner)
     return entry.horizon(entry.parameters(config))
+
+
+def branch_batch(config: Any, n_actions: int) -> tuple[int, int, str]:
+    """(branches, control steps each, the fields that scale them, with their values) of the
+    largest batched rollout of ``config``'s planner on a task of ``n_actions`` actions, noise
+    draws aside (each multiplies the branches)."""
+    entry = planner_entry(config.planner)
+    p = entry.parameters(config)
+    batch = _BATCHES.get(config.planner)
+    if batch is None:
+        return n_actions, entry.horizon(p), f"planner={config.planner!r}"
+    return batch(p, n_actions)
 
 
 def build_planner(

@@ -100,7 +100,10 @@ class SamplingPolicy:
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}.")
         self.method = method
-        self.iterations = _check_int("iterations", iterations, 1) if method == "cem" else 1
+        self.iterations = _check_int("iterations", iterations, 1)
+        if method != "cem" and self.iterations != 1:
+            raise ValueError(f"iterations={iterations!r} with method={method!r}: only 'cem' runs "
+                             "several batches per replan; leave iterations at 1.")
         self.elites = _check_int("elites", elites, 1)
         if isinstance(along, bool) or not (isinstance(along, (int, float)) and along >= 0):
             raise ValueError(f"along must be a number >= 0, got {along!r}.")

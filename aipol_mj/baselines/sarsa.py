@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from dm_control.rl import control
 
+from aipol_mj.aipol import params
 from aipol_mj.baselines.tile_coding import TileCoder
 from aipol_mj.suite.common import flatten_observation
 
@@ -55,24 +56,24 @@ class SarsaConfig:
     max_steps: int = 1000
 
     def __post_init__(self) -> None:
-        checks = {
-            "trace_decay": 0.0 <= self.trace_decay <= 1.0,
-            "epsilon": 0.0 <= self.epsilon <= 1.0,
-            "step_size": self.step_size > 0.0,
-            "n_tilings": self.n_tilings >= 1,
-            "tiles": self.tiles >= 1,
-            "discount": 0.0 <= self.discount <= 1.0,
-            "episodes": self.episodes >= 0,
-            "max_steps": self.max_steps >= 1,
-        }
-        bad = [name for name, ok in checks.items() if not ok]
-        if bad:
-            valid = (
-                "trace_decay, epsilon, discount in [0, 1]; step_size > 0; n_tilings, tiles, "
-                "max_steps >= 1; episodes >= 0"
-            )
-            values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
-            raise ValueError(f"Invalid SarsaConfig ({values}); valid: {valid}.")
+        # Numpy scalars as the Python ones they equal, so that `save`'s JSON holds them.
+        for field in dataclasses.fields(self):
+            object.__setattr__(self, field.name, params.plain(getattr(self, field.name)))
+        params.check_table(CONSTRAINTS, vars(self))
+
+
+#: One constraint per field of `SarsaConfig`: finite real numbers, integers (not bools).
+CONSTRAINTS = {
+    "trace_decay": params.Real(0.0, 1.0, closed=True),
+    "epsilon": params.Real(0.0, 1.0, closed=True),
+    "step_size": params.Real(0.0),
+    "n_tilings": params.Integer(1),
+    "tiles": params.Integer(1),
+    "discount": params.Real(0.0, 1.0, closed=True),
+    "step_reward": params.Real(None),
+    "episodes": params.Integer(0),
+    "max_steps": params.Integer(1),
+}
 
 
 class SarsaLambda:

@@ -9,6 +9,7 @@ A shifted tiling needs one more tile per dimension to cover the box, so a tiling
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,11 +43,18 @@ class TileCoder:
         if np.any(self.high <= self.low):
             raise ValueError(f"high must exceed low in every dimension, got {low} and {high}.")
         dim = self.low.size
-        self.tiles = np.broadcast_to(np.asarray(tiles, dtype=int), (dim,)).copy()
-        if np.any(self.tiles < 1):
-            raise ValueError(f"tiles must be >= 1 per dimension, got {tiles!r}.")
-        if int(n_tilings) < 1:
-            raise ValueError(f"n_tilings must be >= 1, got {n_tilings!r}.")
+        given = np.asarray(tiles)
+        # Integers only: 2.5 tiles or True tilings would be truncated to something not asked.
+        if given.dtype.kind not in "iu" or given.ndim > 1 or np.any(given < 1) or (
+            given.ndim == 1 and given.size not in (1, dim)
+        ):
+            raise ValueError(f"tiles must be an integer >= 1, or one per dimension ({dim}), "
+                             f"got {tiles!r}.")
+        self.tiles = np.broadcast_to(given.astype(int), (dim,)).copy()
+        if isinstance(n_tilings, (bool, np.bool_)) or not isinstance(
+            n_tilings, numbers.Integral
+        ) or n_tilings < 1:
+            raise ValueError(f"n_tilings must be an integer >= 1, got {n_tilings!r}.")
         self.n_tilings = int(n_tilings)
         displacement = 2 * np.arange(dim) + 1
         # (n_tilings, dim) offsets in tile widths, in [0, 1): tiling i moves by i/n along it.
