@@ -222,7 +222,7 @@ def test_tail_top_beyond_the_continuations_is_refused_before_work(monkeypatch):
         (["--set", "tail=1000000000"], "tail=1000000000"),
         (["--set", "planner=sampling", "--set", 'planner_options={"sequences": 1000000000}'],
          "sequences=1000000000"),
-        (["--model-free", "--set", "q_episode_length=100000000"], "q_episode_length=100000000"),
+        (["--model-free", "--set", "q_transitions=1000000000"], "q_transitions=1000000000"),
     ],
 )
 def test_train_refuses_what_memory_cannot_hold_before_work(tmp_path, small_machine, overrides,
@@ -248,8 +248,11 @@ def test_the_estimate_scales_with_every_field():
     sampling = AIPoLConfig(planner="sampling", planner_options={"sequences": 10**6})
     assert _part(sampling, "branches", *sizes) > 10**6 * 48 * 8
     traces = _part(AIPoLConfig(model_free=True), "traces", *sizes)
+    many = _part(AIPoLConfig(model_free=True, q_transitions=3 * 10**6), "traces", *sizes)
+    assert many > 900 * traces
+    # An episode is cut to the transitions asked for: 10^8 steps cost what 3,000 do.
     long = _part(AIPoLConfig(model_free=True, q_episode_length=10**8), "traces", *sizes)
-    assert long > 10**8 * 8 * 8 > 1000 * traces  # one episode of 10^8 steps is rolled out
+    assert traces / 2 < long < 2 * traces
     assert (_part(AIPoLConfig(noise_samples=100), "noise", 2, 3, 1)
             == 10 * _part(AIPoLConfig(noise_samples=10), "noise", 2, 3, 1))
     near = AIPoLConfig(near_goal={"hold": 1000})
@@ -302,3 +305,28 @@ def test_the_tile_coder_refuses_what_it_would_truncate():
     with pytest.raises(ValueError, match="n_tilings must be an integer >= 1"):
         TileCoder([0.0, 0.0], [1.0, 1.0], n_tilings=True)
     assert TileCoder([0.0, 0.0], [1.0, 1.0], tiles=[3, 4]).tiles.tolist() == [3, 4]
+
+
+def test_a_huge_episode_length_collects_only_the_transitions_asked_for():
+    from aipol_mj.aipol.traces import random_trajectories
+    from aipol_mj.model import TransitionModel
+
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    for model in (None, TransitionModel(env)):
+        episodes = random_trajectories(env, 50, 10**8, "uniform", seed=0, model=model)
+        assert sum(len(e) - 1 for e in episodes) == 50
+    # Where the episodes are shorter than the transitions asked for, nothing changes.
+    default = random_trajectories(env, 300, 100, "uniform", seed=0, model=TransitionModel(env))
+    assert [len(e) for e in default] == [100] * 4
+
+
+def test_an_agent_file_this_machine_cannot_run_is_refused_at_load(tmp_path, monkeypatch):
+    env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
+    config = AIPoLConfig(n_cds=1, cd_length=50, planner="sampling",
+                         planner_options={"sequences": 2000})
+    path = AIPoL(config).fit(env, seed=0).save(tmp_path / "agent.npz")
+    # The machine that loads it is smaller than the one that wrote it.
+    monkeypatch.setattr(agent_module, "_memory_limit", lambda: 1 << 20)
+    with pytest.raises(ValueError, match=r"agent\.npz holds an agent this machine cannot run: "
+                                         r".*sequences=2000"):
+        AIPoL.load(path, env=env)

@@ -91,11 +91,16 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
+    _check_sizes(config, env)
+    return int(seed)
+
+
+def _check_sizes(config: AIPoLConfig, env: control.Environment) -> None:
+    """A ValueError naming the fields whose arrays would not fit in memory on ``env``'s task."""
     config.check_task_sizes(
         len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task),
         memory=_memory_limit(), sub_steps=n_sub_steps(env),
     )
-    return int(seed)
 
 
 def _memory_limit() -> int:
@@ -646,6 +651,11 @@ class AIPoL:
         # The env's task first: the policy reads its symmetry (cd_mirror).
         protocol.check_task(env.task)
         persistence.check_compatible(agent.task_signature_, persistence.task_signature(env), path)
+        # A file written before the planner's arrays were estimated: refused here, not mid-act.
+        try:
+            _check_sizes(config, env)
+        except ValueError as error:
+            raise ValueError(f"{path} holds an agent this machine cannot run: {error}") from None
         if agent.near_goal_ is not None:
             agent.near_goal_._build_policy(env.task)
         agent._build_policy(env.task)

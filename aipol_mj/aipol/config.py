@@ -42,6 +42,7 @@ from aipol_mj.aipol.params import (
     thawed,
 )
 from aipol_mj.aipol.planners import PLANNERS, branch_batch, noise_horizon, planner_entry
+from aipol_mj.aipol.traces import trace_length
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
 
@@ -435,15 +436,17 @@ class AIPoLConfig:
                   self._shown("n_cds", "cd_length", "u_ensemble"), 8 * cds * obs_dim)]
         step = _step_bytes(obs_dim, noise_dim, sub_steps)
         if self.model_free:
-            # Q's traces: ceil(q_transitions / (q_episode_length - 1)) whole episodes rolled
-            # out in one batch, then every transition they hold (q_episode_length - 1 each,
-            # more than q_transitions where one episode is longer) as Q's triplets and
-            # feature rows: s, s^(h) and their features, U at both, the action.
-            episodes = -(-self.q_transitions // (self.q_episode_length - 1))
-            collected = episodes * (self.q_episode_length - 1)
+            # Q's traces: ceil(q_transitions / (length - 1)) episodes rolled out in one batch,
+            # an episode cut to the transitions still wanted (`traces.random_trajectories`),
+            # then every transition they hold as Q's triplets and feature rows: s, s^(h) and
+            # their features, U at both, the action.
+            length = trace_length(self.q_episode_length, self.q_transitions,
+                                  self.q_horizon + self.q_tail)
+            episodes = -(-self.q_transitions // (length - 1))
+            collected = episodes * (length - 1)
             parts.append(("Q's random-controller traces",
                           self._shown("q_transitions", "q_episode_length"),
-                          episodes * self.q_episode_length * step
+                          episodes * length * step
                           + 8 * collected * (4 * obs_dim + 3)))
             return parts
         horizon = noise_horizon(self)

@@ -24,6 +24,13 @@ from aipol_mj.suite.environment import (
 )
 
 
+def trace_length(episode_length: int, n_transitions: int, period: int = 1) -> int:
+    """The length of the episodes to collect: ``episode_length``, cut to the ``n_transitions``
+    asked for (but holding one triplet of ``period`` steps), so that a huge ``episode_length``
+    costs no more than the transitions asked for."""
+    return min(episode_length, max(n_transitions, period) + 1)
+
+
 def random_trajectories(
     env: control.Environment,
     n_transitions: int,
@@ -57,7 +64,8 @@ def random_trajectories(
             def choose(steps=steps):
                 return neutral if next(steps) % period >= decide else random_action()
 
-            episode = run_controller(env, start, choose, episode_length)
+            length = trace_length(episode_length, n_transitions, period)
+            episode = run_controller(env, start, choose, length)
             episodes.append(episode)
             collected += len(episode) - 1
         return episodes
@@ -65,11 +73,10 @@ def random_trajectories(
     check_start(env, start)
     episodes, collected = [], 0
     while collected < n_transitions:
-        count = -(-(n_transitions - collected) // (episode_length - 1))
+        length = trace_length(episode_length, n_transitions, period)
+        count = -(-(n_transitions - collected) // (length - 1))
         episodes.extend(
-            _batched_random_episodes(
-                env, model, start, count, episode_length, rng, decide, neutral, period
-            )
+            _batched_random_episodes(env, model, start, count, length, rng, decide, neutral, period)
         )
         collected = sum(len(episode) - 1 for episode in episodes)
     return episodes
