@@ -5,7 +5,8 @@ Subpackages, along the way data flows: ``suite`` (the environments, dm_control s
 ``aipol`` (the agent) -> ``experiments`` (the paper's experiments, sweeps) -> ``reports``
 (figures, results.md, videos); ``baselines`` holds SARSA(lambda), ``gym`` the gymnasium
 environments (registered through gymnasium's plugin entry point), ``cli`` the ``aipol-mj``
-command.
+command (also ``python -m aipol_mj``), ``catalog`` the names and facts of every task that it
+reads without loading physics.
 
 Importing the package has two effects, both here and nowhere else, and loads nothing heavy
 (``import aipol_mj.ranking`` stays free of mujoco, dm_control and gymnasium):
