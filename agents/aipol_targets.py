@@ -49,6 +49,7 @@ import numpy as np
 from aipol_mj import suite
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.evaluation import run_trials
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite.environment import seed_task
 
@@ -418,4 +419,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -22,6 +22,7 @@ import numpy as np
 
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments import bicycle_cds
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.experiments.store import ResultStore
 from aipol_mj.experiments.sweep import Experiment, experiment_records, run_sweep
 
@@ -144,4 +145,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

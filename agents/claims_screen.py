@@ -28,6 +28,7 @@ from aipol_mj import suite
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments import bicycle_cds
 from aipol_mj.experiments.evaluation import fit_and_evaluate
+from aipol_mj.experiments.scripts import run_script
 
 #: Pendulum variants: overrides of AIPoLConfig.for_domain('pendulum').
 PENDULUM: dict[str, dict] = {
@@ -226,4 +227,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -26,6 +26,7 @@ import numpy as np
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.experiments.evaluation import constant_pseudo_value
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.suite.environment import seed_task
 
 
@@ -109,4 +110,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

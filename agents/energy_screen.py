@@ -26,6 +26,7 @@ import numpy as np
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.experiments.evaluation import constant_pseudo_value
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.suite.environment import seed_task
 
 RECORD = Path("docs/energy_runs.jsonl")
@@ -297,4 +298,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

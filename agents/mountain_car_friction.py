@@ -12,6 +12,7 @@ import sys
 
 from aipol_mj import experiments
 from aipol_mj.cli import experiment_parser, parse_list, run_experiment
+from aipol_mj.experiments.scripts import run_script
 
 
 def main(argv=None) -> int:
@@ -32,4 +33,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

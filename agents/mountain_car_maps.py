@@ -11,6 +11,7 @@ import sys
 
 from aipol_mj import experiments
 from aipol_mj.cli import experiment_parser, run_experiment
+from aipol_mj.experiments.scripts import run_script
 
 
 def main(argv=None) -> int:
@@ -26,4 +27,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

@@ -26,6 +26,7 @@ from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map
 from aipol_mj.aipol.pseudo_q import q_constraints, triplets
 from aipol_mj.aipol.traces import random_trajectories
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.ranking import KernelScorer
 
 _NEUTRAL = 4  # the reference bicycle's neutral action
@@ -69,4 +70,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_script(main))

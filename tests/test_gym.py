@@ -103,3 +103,54 @@ def test_invalid_action_and_render_mode_raise():
         env.unwrapped.step(3)
     with pytest.raises(ValueError, match="rgb_array"):
         aipol_gym.SuiteEnv("pendulum", "swingup", render_mode="human")
+
+
+def test_the_reference_bicycle_has_an_id_that_passes_check_env():
+    env = gymnasium.make("aipol_mj/ReferenceBicycle-v0")
+    inner = env.unwrapped
+    assert inner.dm_env.task.name == ("reference/bicycle", "balance")
+    assert env.spec.max_episode_steps == inner.dm_env._step_limit == 30_000
+    assert inner.observation_keys == ["tilt", "tilt_rate", "handlebar", "handlebar_rate"]
+    assert inner.metadata["render_modes"] == []  # equations: nothing to draw
+    with pytest.warns(UserWarning, match="infinity"):  # the lean and the rates are unbounded
+        check_env(inner)
+    env.close()
+
+
+def test_the_reference_bicycle_steps_falls_and_keeps_its_handlebar_in_the_space():
+    env = gymnasium.make("aipol_mj/ReferenceBicycle-v0", start="random")
+    observation, info = env.reset(seed=3)
+    assert info["time"] == 0.0
+    steps, terminated = 0, False
+    while not terminated and steps < 2000:
+        observation, reward, terminated, truncated, info = env.step(0)  # steady torque
+        steps += 1
+        assert env.observation_space.contains(observation)
+    assert terminated and not truncated and abs(observation[0]) > np.pi / 15
+    assert info["time"] == pytest.approx(steps * 0.01)
+    env.close()
+    with pytest.raises(gymnasium.error.ClosedEnvironmentError):
+        env.reset()
+
+
+def test_the_reference_bicycle_refuses_a_render_mode():
+    with pytest.raises(ValueError, match="no MJCF to render: render_mode must be None"):
+        gymnasium.make("aipol_mj/ReferenceBicycle-v0", render_mode="rgb_array")
+
+
+@pytest.mark.parametrize("domain, task", [("dm_control/cartpole", "balance"),
+                                          ("dm_control/pendulum", "swingup")])
+def test_dm_controls_own_tasks_are_gymnasium_envs(domain, task):
+    env = aipol_gym.SuiteEnv(domain, task, render_mode="rgb_array", width=64, height=48)
+    dm_env = suite.load(domain, task)
+    assert env.observation_space.shape == (sum(
+        int(np.prod(spec.shape)) for spec in dm_env.observation_spec().values()),)
+    assert env.action_space.n == len(dm_env.task.actions)
+    with pytest.warns(UserWarning):  # unbounded Box; no spec to remake other render modes
+        check_env(env)
+    observation, _ = env.reset(seed=0, options={"start": "target"})
+    assert env.observation_space.contains(observation)
+    observation, reward, terminated, truncated, info = env.step(1)
+    assert isinstance(reward, float) and not terminated and info["time"] > 0
+    assert env.render().shape == (48, 64, 3)
+    env.close()

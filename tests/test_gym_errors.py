@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 import aipol_mj  # noqa: F401  (registers the ids)
 from aipol_mj.gym import SuiteEnv
+from aipol_mj.suite.environment import flat_observation
 
 
 def test_step_after_truncation_needs_a_reset():
@@ -102,3 +103,45 @@ def test_rewards_are_floats_and_episodes_end_once(seed, steps):
             with pytest.raises(error.ResetNeeded):
                 env.step(1)
             env.reset()
+
+
+@pytest.mark.parametrize("env_id, start, expected", [
+    ("aipol_mj/MountainCar-v0", "target", [0.5, 0.0]),
+    ("aipol_mj/ReferenceBicycle-v0", "target", [0.0, 0.0, 0.0, 0.0]),
+])
+def test_reset_option_start_starts_that_episode_there(env_id, start, expected):
+    env = gymnasium.make(env_id)
+    default, _ = env.reset(seed=0)
+    observation, _ = env.reset(seed=0, options={"start": start})
+    np.testing.assert_allclose(observation, expected, atol=1e-9)
+    assert env.unwrapped.task.start == "default"  # the next resets start as made
+    np.testing.assert_array_equal(env.reset(seed=0)[0], default)
+
+
+def test_reset_option_start_draws_from_a_start_distribution():
+    env = gymnasium.make("aipol_mj/MountainCar-v0")
+    first, _ = env.reset(seed=1, options={"start": "uniform"})
+    again, _ = env.reset(seed=1, options={"start": "uniform"})
+    other, _ = env.reset(seed=2, options={"start": "uniform"})
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"strat": "target"}, r"Unknown reset option 'strat'; valid: 'start'\."),
+    ({"start": "target", "seed": 1}, r"Unknown reset option 'seed'; valid: 'start'\."),
+    ({"start": "upside_down"}, r"no start 'upside_down'; valid: 'default', 'target', 'uniform'"),
+    ({"start": None}, r"'start' must be a start name; valid: 'default', 'target', 'uniform'"),
+    ({"start": ["target"]}, r"'start' must be a start name; valid: "),
+    ("target", r"options must be a dict or None"),
+])
+def test_bad_reset_options_are_refused_before_the_reset(options, message):
+    env = gymnasium.make("aipol_mj/MountainCar-v0")
+    env.reset(seed=0)
+    observation, *_ = env.step(2)
+    with pytest.raises(ValueError, match=message) as caught:
+        env.reset(seed=5, options=options)
+    assert "\n" not in str(caught.value)
+    # Nothing changed: the episode goes on where it was.
+    np.testing.assert_array_equal(flat_observation(env.unwrapped.dm_env), observation)
+    env.step(1)

@@ -13,7 +13,7 @@ Validation is declarative: ``CONSTRAINTS`` holds one constraint per field (as sc
 (Q's fields in a model-based agent, a planner's in a model-free one, ``tail_top`` without a
 tail, ``u_gamma`` beside the quadratic map), naming both fields. The near-goal agent's fields
 (``near_goal``) pass the same checks. A config holds plain values only: numpy scalars become
-Python ones and mappings read-only copies (``aipol_mj.aipol.params.plain``), so that its
+Python ones and mappings read-only copies (``aipol_mj.params.plain``), so that its
 ``to_dict`` is JSON and nothing outside it can change it.
 """
 
@@ -29,7 +29,9 @@ from aipol_mj.aipol.dissipation import DAMPING_MODES
 from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.aipol.feature_maps import FEATURE_MAPS
 from aipol_mj.aipol.features import FEATURE_UNITS
-from aipol_mj.aipol.params import (
+from aipol_mj.aipol.planners import PLANNERS, branch_batch, noise_horizon, planner_entry
+from aipol_mj.aipol.traces import trace_length
+from aipol_mj.params import (
     Fields,
     Flag,
     FrozenMap,
@@ -41,8 +43,6 @@ from aipol_mj.aipol.params import (
     plain,
     thawed,
 )
-from aipol_mj.aipol.planners import PLANNERS, branch_batch, noise_horizon, planner_entry
-from aipol_mj.aipol.traces import trace_length
 from aipol_mj.ranking.registry import RANKERS
 from aipol_mj.suite.dm_control_tasks import PREFIX
 

@@ -13,7 +13,7 @@ import copy
 from collections.abc import Mapping
 from typing import Any
 
-from aipol_mj.aipol.params import plain
+from aipol_mj.params import plain
 
 # Near an unstable equilibrium: mirrored CDs from the target and a quadratic (LQR-like) U;
 # a 2-step look-ahead, each action held 2 steps, then a 30-step neutral tail on the best

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from aipol_mj.aipol import params
+from aipol_mj import params
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.aipol.planning import Planner, PlannerEntry, PlanningProblem
 from aipol_mj.aipol.policies import ValueGreedyPolicy, branch_horizon

@@ -4,7 +4,7 @@ A planner is built once per bound env from a `PlanningProblem` (U, the transitio
 task's actions, the fixed noise draws, its own parameters) and is then called with a
 ``TransitionModel.get_state()`` vector for the index of the action to take. Its
 `PlannerEntry` in ``aipol_mj.aipol.planners.PLANNERS`` names the ``AIPoLConfig`` fields it
-reads, declares its own ``planner_options`` (a constraint each, `aipol_mj.aipol.params`) and
+reads, declares its own ``planner_options`` (a constraint each, `aipol_mj.params`) and
 the horizon its noise draws must cover. A planner module imports this one, never the
 registry, the config or the agent.
 """
@@ -17,7 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from aipol_mj.aipol import params
+from aipol_mj import params
 from aipol_mj.aipol.features import StateFeatures
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol import params
+from aipol_mj import params
 from aipol_mj.baselines.tile_coding import TileCoder
 from aipol_mj.suite.common import flatten_observation
 

@@ -1,0 +1,59 @@
+"""The entry point of the ``agents/`` scripts: Ctrl-C and SIGTERM end them as they end
+``aipol-mj``, with one line on stderr and no traceback::
+
+    if __name__ == "__main__":
+        sys.exit(run_script(main))
+
+Ctrl-C exits with status 130 (``<script>: interrupted``), SIGTERM with 143
+(``<script>: terminated``). Both are raised where the script is, so that its ``finally``
+blocks run: a sweep stops its workers, an atomic write removes its temporary file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+INTERRUPTED = 128 + signal.SIGINT
+TERMINATED = 128 + signal.SIGTERM
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread (a BaseException, as KeyboardInterrupt is, so that
+    an ``except Exception`` does not swallow it)."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    def terminate(signum, frame):
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, terminate)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run_script(main: Callable[[], int | None], name: str | None = None) -> int:
+    """Runs ``main()`` and returns its exit status (None: 0), or 130 after Ctrl-C and 143
+    after SIGTERM, each with one line on stderr naming the script (``name``, default
+    ``sys.argv[0]``'s file name)."""
+    name = name if name is not None else Path(sys.argv[0]).name
+    try:
+        with _sigterm_raises():
+            status = main()
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except Terminated:
+        print(f"{name}: terminated", file=sys.stderr)
+        return TERMINATED
+    return 0 if status is None else status
