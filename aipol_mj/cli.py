@@ -1,12 +1,20 @@
 """The ``aipol-mj`` command line, and the argument parsers of the scripts in agents/.
 
-    aipol-mj --version
+    aipol-mj --version                      (also: python -m aipol_mj ...)
     aipol-mj tasks [--json PATH]
-    aipol-mj video DOMAIN TASK [--policy random|neutral | --agent FILE] --out PATH [--seconds S]
+    aipol-mj video DOMAIN [TASK] [--policy random|neutral] --out PATH [--seconds S]
+    aipol-mj video [DOMAIN [TASK]] --agent FILE --out PATH
     aipol-mj tour [--out DIR] [--seconds S]
     aipol-mj reproduce [--quick] [--backend local|ray] [--address ADDR] [--out DIR]
-    aipol-mj train DOMAIN [--model-free] [--seed S] --out PATH
-    aipol-mj evaluate DOMAIN [--model-free] [--agent PATH] --runs N [--json PATH]
+    aipol-mj train DOMAIN [TASK] [--model-free] [--seed S] --out PATH
+    aipol-mj evaluate DOMAIN [TASK] [--model-free] [--runs N] [--jobs J] [--json PATH]
+    aipol-mj evaluate [DOMAIN [TASK]] --agent FILE [--runs N] [--json PATH]
+
+A task is ``DOMAIN TASK`` as dm_control names it (``dm_control/cartpole swingup``) or the id
+``tasks`` prints (``dm_control/cartpole/swingup``); TASK may be left out where the domain has
+one (`aipol_mj.catalog`, which knows every task without loading physics: --help, --version
+and ``tasks`` import no MuJoCo, dm_control, scikit-learn, matplotlib or scipy). ``--task TASK``
+is the old, deprecated spelling. ``--runs`` defaults to 1.
 
 Each subcommand is a pair of functions here: ``_add_<name>_parser`` declares it, ``_run_<name>``
 runs it. ``tasks`` lists every task (the suite's, the paper's reference bicycle, dm_control's)
@@ -23,6 +31,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
+import importlib.util
 import json
 import math
 import os
@@ -31,24 +41,65 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from tqdm import tqdm
+from aipol_mj import __version__, catalog
+from aipol_mj.catalog import PREFIX, REFERENCE_TASK, all_tasks
 
-from aipol_mj import __version__, experiments, reference, render, suite
-from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.experiments.evaluation import (
-    CRITERION_MEASURES,
-    iter_episodes,
-    iter_trials,
-    summarize,
-)
-from aipol_mj.experiments.sweep import BACKENDS
-from aipol_mj.render import NAMED_POLICIES, VIDEO_CODECS
-from aipol_mj.reproduce import check_experiments, reproduce
-from aipol_mj.suite.dm_control_tasks import PREFIX
-from aipol_mj.validation import validate_choice, validate_output_file, validate_output_folder
+if TYPE_CHECKING:
+    from aipol_mj.aipol import AIPoLConfig
+
+# A fast start: --help, --version and `tasks` answer without MuJoCo, dm_control, scikit-learn,
+# matplotlib or scipy (seconds to import). The heavy modules are imported at their first use,
+# inside the commands; these names keep them reachable (and patchable) as before.
+
+
+def _lazy_module(name: str) -> ModuleType:
+    """``name`` as a module that is imported at the first access to one of its attributes."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    loader = importlib.util.LazyLoader(spec.loader)
+    spec.loader = loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    loader.exec_module(module)
+    return module
+
+
+def _lazy_function(module: str, name: str) -> Callable[..., Any]:
+    """``module.name``, imported at the first call."""
+
+    def call(*args, **kwargs):
+        return getattr(importlib.import_module(module), name)(*args, **kwargs)
+
+    call.__name__ = call.__qualname__ = name
+    call.__doc__ = f"`{module}.{name}`, imported at the first call."
+    return call
+
+
+experiments = _lazy_module("aipol_mj.experiments")
+reference = _lazy_module("aipol_mj.reference")
+render = _lazy_module("aipol_mj.render")
+suite = _lazy_module("aipol_mj.suite")
+iter_episodes = _lazy_function("aipol_mj.experiments.evaluation", "iter_episodes")
+iter_trials = _lazy_function("aipol_mj.experiments.evaluation", "iter_trials")
+summarize = _lazy_function("aipol_mj.experiments.evaluation", "summarize")
+check_experiments = _lazy_function("aipol_mj.reproduce", "check_experiments")
+reproduce = _lazy_function("aipol_mj.reproduce", "reproduce")
+# (aipol_mj.validation imports numpy, a tenth of a second that --help need not wait for.)
+validate_output_file = _lazy_function("aipol_mj.validation", "validate_output_file")
+validate_output_folder = _lazy_function("aipol_mj.validation", "validate_output_folder")
+
+#: What the parsers offer, as the modules define them (`aipol_mj.experiments.EXPERIMENTS`,
+#: `aipol_mj.experiments.sweep.BACKENDS`, `aipol_mj.render.NAMED_POLICIES` and `VIDEO_CODECS`;
+#: tests/test_cli_syntax.py holds them equal), without importing those modules.
+EXPERIMENT_NAMES = ("mountain_car_friction", "bicycle_cds", "mountain_car_maps",
+                    "pendulum_sensitivity")
+BACKENDS = ("local", "ray")
+NAMED_POLICIES = ("random", "neutral")
+VIDEO_EXTENSIONS = (".mp4", ".m4v", ".mov", ".mkv", ".avi", ".webm", ".gif")
 
 # Numeric options: argparse refuses a bad value (exit 2, one line) before any work ------------
 
@@ -88,14 +139,16 @@ _SEED = _integer(0, 2**32 - 1)
 def _add_video_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "video",
+        usage="%(prog)s DOMAIN [TASK] [--policy random|neutral] --out PATH [options]\n"
+        "       %(prog)s [DOMAIN [TASK]] --agent FILE --out PATH [options]",
         help="render an episode of a task to a video file (MP4, WebM, GIF, ...): a named "
         "policy, or a trained agent (--agent)",
         description="Renders one episode off-screen; each frame is labelled with the task, the "
         "simulated time, the return so far and the task's own measure (up, goal reached, "
-        "fallen). DOMAIN TASK as in `aipol-mj tasks` (dm_control/<domain> TASK included).",
+        f"fallen). {_TASK_SYNTAX} With --agent, DOMAIN [TASK] may be left out: the agent file "
+        "names its task. The reference bicycle (equations) has nothing to render.",
     )
-    parser.add_argument("domain")
-    parser.add_argument("task")
+    _add_task_arguments(parser, required=False)
     parser.add_argument("--policy", default="random", choices=NAMED_POLICIES)
     parser.add_argument(
         "--agent", type=Path, default=None,
@@ -103,7 +156,8 @@ def _add_video_parser(subparsers) -> None:
     )
     parser.add_argument(
         "--out", required=True, type=Path,
-        help=f"video file to write; its extension names the format: {', '.join(VIDEO_CODECS)}",
+        help="video file to write; its extension names the format: "
+        f"{', '.join(VIDEO_EXTENSIONS)}",
     )
     parser.add_argument(
         "--seconds", type=_positive_seconds, default=None,
@@ -118,12 +172,19 @@ def _add_video_parser(subparsers) -> None:
 
 
 def _run_video(args: argparse.Namespace) -> int:
-    env = suite.load(args.domain, args.task, task_kwargs={"random": args.seed})
-    if args.agent is not None:
-        agent = AIPoL.load(args.agent, env=env)  # refuses an agent fitted for another task
-        policy, who = agent.policy, f"AIPoL ({args.agent.name})"
+    _resolve_task(args, agent_names_it=args.agent is not None)
+    if args.agent is not None:  # the file's task, with the arguments it was trained with
+        agent = _load_agent(args, {}, ("--out", args.out))
+        env, policy, who = agent.env, agent.policy, f"AIPoL ({args.agent.name})"
     else:
+        env = suite.load(args.domain, args.task, task_kwargs={"random": args.seed})
         policy, who = render.named_policy(env, args.policy, seed=args.seed), args.policy
+    # Before any frame: the reference bicycle's physics is its equations, with no MJCF model.
+    if not hasattr(getattr(env, "physics", None), "model"):
+        raise ValueError(
+            f"{args.domain}/{args.task} is given by its equations and has no bodies to render; "
+            "`aipol-mj video bicycle balance` renders the MuJoCo bicycle."
+        )
     label = None if args.no_label else render.episode_label(f"{args.domain}/{args.task}, {who}")
     path = render.record_video(
         env,
@@ -140,20 +201,6 @@ def _run_video(args: argparse.Namespace) -> int:
     return 0
 
 
-#: The paper's own bicycle (Randlov & Alstrom's equations), not an MJCF task.
-REFERENCE_TASK = ("reference/bicycle", "balance")
-
-
-def all_tasks() -> list[tuple[str, str, str]]:
-    """(domain, task, where it comes from) of every task: the suite's, the paper's reference
-    bicycle, and dm_control's made AIPoL-ready."""
-    return (
-        [(domain, task, "suite") for domain, task in suite.ALL_TASKS]
-        + [(*REFERENCE_TASK, "the paper's bicycle (equations; no rendering)")]
-        + [(domain, task, "dm_control") for domain, task in suite.DM_CONTROL_TASKS]
-    )
-
-
 def load_task(domain: str, task: str, seed: int = 0):
     """The env of a task of `all_tasks` (the reference bicycle through aipol_mj.reference)."""
     if (domain, task) == REFERENCE_TASK:
@@ -167,7 +214,10 @@ def _episode_steps(env) -> float:
 
 
 def task_facts(env) -> dict[str, Any]:
-    """What `aipol-mj tasks` prints of an env: its actions, control step, episode length."""
+    """What `aipol-mj tasks` prints of an env: its actions, control step, episode length
+    (`aipol_mj.catalog` holds the same of every task, for `tasks` to load none)."""
+    import numpy as np
+
     dt = float(env.control_timestep())
     steps = _episode_steps(env)
     actions = np.asarray(env.task.actions)
@@ -205,8 +255,8 @@ def _run_tasks(args: argparse.Namespace) -> int:
     if args.json is not None:
         validate_output_file(args.json, "--json file")
     listing, rows = {}, []
-    for domain, task, source in all_tasks():
-        facts = task_facts(load_task(domain, task))
+    for entry in catalog.TASKS:  # no env loaded: a fast answer (the facts are the envs')
+        domain, task, source, facts = entry.domain, entry.task, entry.source, entry.facts()
         listing[f"{domain}/{task}"] = {"source": source, **facts}
         steps = facts["episode_steps"]
         episode = (
@@ -233,18 +283,51 @@ def _add_tour_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "tour",
         help="run a random policy on every task (as `aipol-mj tasks` lists); videos and a summary",
+        description="Plays one random-policy episode of every task `aipol-mj tasks` lists and "
+        "writes OUT/<domain>-<task>-random.mp4 for each task that renders, and OUT/summary.json "
+        "(each task's facts, its video and its return). Off-screen rendering dominates its "
+        "cost: at the defaults it takes about 8 to 9 minutes on 2 cores, growing in "
+        "proportion to --seconds. A bar counts the tasks.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--out", type=Path, default=Path("runs/tour"), help="output folder")
     parser.add_argument(
         "--seconds", type=_positive_seconds, default=10.0, help="simulated seconds per task"
     )
-    parser.add_argument("--seed", type=_SEED, default=0)
+    parser.add_argument("--seed", type=_SEED, default=0, help="seed of the tasks and policies")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_run_tour)
 
 
-def _random_episode(env, seconds: float, seed: int) -> float:
-    """The return of a random-policy episode of ``seconds`` (for a task with no rendering)."""
+def _random_episode(
+    env, seconds: float, seed: int, path: Path | None = None, title: str = "random"
+) -> float:
+    """The return of a random-policy episode of ``seconds``; with ``path``, the episode is
+    rendered to that video (``title`` on its frames), its return summed from the rewards the
+    video's episode got."""
     policy = render.named_policy(env, "random", seed)
+    if path is not None:
+        rewards = []
+
+        class Counted:
+            """``env``, its rewards kept: the video's own episode gives the return."""
+
+            def __getattr__(self, name: str) -> Any:
+                return getattr(env, name)
+
+            def reset(self):
+                rewards.clear()
+                return env.reset()
+
+            def step(self, action):
+                time_step = env.step(action)
+                rewards.append(float(time_step.reward or 0.0))
+                return time_step
+
+        render.record_video(
+            Counted(), policy, path, seconds=seconds, label=render.episode_label(title)
+        )
+        return float(sum(rewards))
     time_step, total = env.reset(), 0.0
     for _ in range(max(1, int(round(seconds / env.control_timestep())))):
         if time_step.last():
@@ -263,23 +346,25 @@ def _run_tour(args: argparse.Namespace) -> int:
             f"--seconds must be >= {longest:g} (the longest control step of the tasks), "
             f"got {args.seconds:g}."
         )
+    from tqdm import tqdm
+
     summary = {}
-    for domain, task, source in all_tasks():
+    tasks = all_tasks()
+    bar = tqdm(tasks, desc="tour", unit="task", disable=getattr(args, "no_progress", False))
+    for domain, task, source in bar:
         env = envs[domain, task]
         name = f"{domain}/{task}"
+        bar.set_postfix_str(name)
         entry: dict[str, Any] = {"source": source, **task_facts(env)}
         if (domain, task) == REFERENCE_TASK:
             entry["video"] = None
             entry["return"] = _random_episode(env, args.seconds, args.seed)
-            print(f"{name}: no rendering (equations); random return {entry['return']:.1f}")
+            bar.write(f"{name}: no rendering (equations); random return {entry['return']:.1f}")
         else:
             path = args.out / f"{domain.replace('/', '-')}-{task}-random.mp4"
-            render.record_video(
-                env, render.named_policy(env, "random", args.seed), path, seconds=args.seconds,
-                label=render.episode_label(f"{name}, random"),
-            )
+            entry["return"] = _random_episode(env, args.seconds, args.seed, path, f"{name}, random")
             entry["video"] = str(path)
-            print(f"{name}: wrote {path}")
+            bar.write(f"{name}: wrote {path}; random return {entry['return']:.1f}")
         summary[name] = entry
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {args.out / 'summary.json'}")
@@ -295,7 +380,11 @@ def _add_reproduce_parser(subparsers) -> None:
         help="run the paper's experiments (Figs. 1-4): figures, CSV tables, results.md, videos",
         description="Sweeps the paper's four experiments into OUT/results.sqlite (resumable: "
         "rerun to continue), then writes OUT/<experiment>.png and .csv, OUT/results.md (the "
-        "paper's claims beside the measured values) and OUT/videos/<domain>.mp4.",
+        "paper's claims beside the measured values), OUT/index.html (the same as a page) and "
+        "OUT/videos/<domain>.mp4 (kept on a rerun while what makes them is unchanged). Before "
+        "any run it prints the scale, the runs to do and already stored, their estimated CPU "
+        "time and the output folder; work estimated above 30 CPU-minutes (the paper scale) "
+        "needs --yes.",
     )
     add_reproduce_arguments(parser)
     parser.set_defaults(run=_run_reproduce)
@@ -337,11 +426,16 @@ def add_reproduce_arguments(
         "--retry-failed", action="store_true", help="run again the runs stored as failed"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--yes", action="store_true",
+        help="start work estimated above 30 CPU-minutes (the paper scale: about 85 CPU-hours); "
+        "without it such a call prints the estimate and exits with status 2",
+    )
     if choose_experiments:
         parser.add_argument(
             "--experiments",
             default=None,
-            help=f"comma-separated subset of: {', '.join(experiments.EXPERIMENTS)}",
+            help=f"comma-separated subset of: {', '.join(EXPERIMENT_NAMES)}",
         )
         parser.add_argument("--no-videos", action="store_true", help="skip the MP4 videos")
 
@@ -390,6 +484,8 @@ def run_reproduce(
         videos=videos,
         retry_failed=args.retry_failed,
         progress=not args.no_progress,
+        yes=getattr(args, "yes", False),
+        announce=lambda line: print(line, flush=True),
     )
     print(report.sweep)
     for path in report.files:
@@ -398,7 +494,8 @@ def run_reproduce(
         print(f"{'wrote' if videos else 'kept'} {path}")
     for warning in report.warnings:
         print(f"warning: {warning}")
-    print(f"done in {report.seconds / 60:.1f} min; see {report.out / 'results.md'}")
+    print(f"done in {report.seconds / 60:.1f} min; open {report.out / 'index.html'} (the same "
+          f"report as text: {report.out / 'results.md'})")
     return 0
 
 
@@ -444,6 +541,7 @@ _SUMMARY_LABELS = {
     "time_to_up": "time to the up-state (s)",
     "train_seconds": "training time (s)",
     "decision_us": "decision time (us)",
+    "decision_mean_us": "decision cost per step (us)",
 }
 
 
@@ -458,13 +556,8 @@ def key_value(text: str) -> tuple[str, Any]:
         return key, value
 
 
-def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
-    parser.add_argument(
-        "domain",
-        help="mountain_car, bicycle, pendulum or reference/bicycle (the paper's own bicycle), "
-        "or dm_control/<domain> with --task",
-    )
-    parser.add_argument("--task", default=None, help="task of the domain (default: its only one)")
+def _add_common(parser: argparse.ArgumentParser, seed_help: str, required: bool) -> None:
+    _add_task_arguments(parser, required)
     parser.add_argument(
         "--model-free", action="store_true", help="learn Q and act by pi_Q (Alg. 2)"
     )
@@ -485,57 +578,114 @@ def _add_common(parser: argparse.ArgumentParser, seed_help: str) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="argument of the suite task, e.g. --task-kwarg friction=0.015 (repeatable); the "
-        "defaults read it too (the bicycle's speed)",
+        "defaults read it too (the bicycle's speed); the task's seed is --seed",
     )
     parser.add_argument("--seed", type=_SEED, default=0, help=seed_help)
 
 
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    _add_common(parser, "seed of the training (its CDs, RankSVM draws) and of the env")
+    _add_common(parser, "seed of the training (its CDs, RankSVM draws) and of the env",
+                required=True)
     parser.add_argument("--out", required=True, type=Path, help="agent file to write (.npz)")
 
 
 def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     _add_common(
-        parser, "seed of the first run (or episode); the others take the next seeds"
+        parser, "seed of the first run (or episode); the others take the next seeds",
+        required=False,
     )
     parser.add_argument(
-        "--agent", type=Path, default=None, help="evaluate this agent file instead of training"
+        "--agent", type=Path, default=None,
+        help="evaluate this agent file instead of training; DOMAIN [TASK] may then be left "
+        "out (the file names its task)",
     )
     parser.add_argument(
-        "--runs", type=_POSITIVE, required=True, help="runs (or episodes with --agent)"
+        "--runs", type=_POSITIVE, default=1,
+        help="runs (one training and one episode each), or episodes of --agent (default: 1)",
     )
     parser.add_argument("--json", type=Path, default=None, help="write the records here")
     parser.add_argument(
-        "--max-steps", type=_POSITIVE, default=None, help="cap on an episode's steps"
+        "--max-steps", type=_POSITIVE, default=None,
+        help="cap on an episode's steps; a capped episode is marked \"capped\" and decides no "
+        "success (its success is null)",
     )
-    parser.add_argument("--jobs", type=_POSITIVE, default=1, help="worker processes for the runs")
+    parser.add_argument(
+        "--jobs", type=_POSITIVE, default=1,
+        help="worker processes for the runs (trainings); not with --agent, whose episodes play "
+        "in one process",
+    )
 
 
-def _task_name(domain: str, task: str | None) -> str:
-    """The task of ``domain``: the given one, or the suite domain's only task."""
-    dm_tasks = {name: [t for d, t in suite.DM_CONTROL_TASKS if d == name]
-                for name, _ in suite.DM_CONTROL_TASKS}
-    reference = {name: [t for d, t in suite.REFERENCE_TASKS if d == name]
-                 for name, _ in suite.REFERENCE_TASKS}
-    validate_choice("domain", domain, (*suite.TASKS_BY_DOMAIN, *reference, *dm_tasks))
-    if domain in reference:
-        return task if task is not None else reference[domain][0]
-    if domain in dm_tasks:
-        if task is None:
-            raise ValueError(f"{domain} needs --task; valid: {', '.join(dm_tasks[domain])}.")
-        return validate_choice(f"task of {domain}", task, tuple(dm_tasks[domain]))
-    return task if task is not None else suite.TASKS_BY_DOMAIN[domain][0]
+#: How the commands name a task, for their --help.
+_TASK_SYNTAX = (
+    "DOMAIN [TASK] as dm_control names them (dm_control/cartpole swingup), or the id that "
+    "`aipol-mj tasks` prints (dm_control/cartpole/swingup); TASK may be left out where DOMAIN "
+    "has one task."
+)
+
+
+def _add_task_arguments(parser: argparse.ArgumentParser, required: bool) -> None:
+    """The DOMAIN [TASK] positionals of train, evaluate and video (optional with --agent)."""
+    domains = ", ".join(catalog.TASKS_BY_DOMAIN)
+    parser.add_argument(
+        "domain", metavar="DOMAIN", nargs=None if required else "?", default=None,
+        help=f"{domains}; or a task id of `aipol-mj tasks` (mountain_car/climb)",
+    )
+    parser.add_argument(
+        "task", metavar="TASK", nargs="?", default=None,
+        help="task of the domain (default: its only one)",
+    )
+    # The old spelling, DOMAIN --task TASK: still read, with a warning showing the new one.
+    parser.add_argument("--task", dest="task_option", default=None, help=argparse.SUPPRESS)
+
+
+def _task_form(command: str) -> str:
+    return f"aipol-mj {command} DOMAIN [TASK]"
+
+
+def _resolve_task(args: argparse.Namespace, agent_names_it: bool = False) -> None:
+    """Sets ``args.domain`` and ``args.task`` to the task the command names (see
+    `aipol_mj.catalog.resolve`), or leaves both None when DOMAIN is left out and
+    ``agent_names_it`` (the agent file's task is used). A one-line ValueError otherwise."""
+    command = getattr(args, "command", None) or "train"
+    option = getattr(args, "task_option", None)
+    if option is not None:
+        if args.task is not None and args.task != option:
+            raise ValueError(f"TASK {args.task} and --task {option} disagree; give the task "
+                             f"once ({_task_form(command)}).")
+        args.task, args.task_option = option, None
+        print(f"aipol-mj {command}: warning: --task is deprecated; write "
+              f"aipol-mj {command} {args.domain} {option}", file=sys.stderr)
+    if args.domain is None:
+        if agent_names_it:
+            return
+        raise ValueError(f"name the task: {_task_form(command)} (or --agent FILE), "
+                         "as `aipol-mj tasks` lists them.")
+    args.domain, args.task = catalog.resolve(args.domain, args.task, _task_form(command))
+
+
+def _task_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The --task-kwarg arguments; ``random`` is refused: --seed seeds the task."""
+    task_kwargs = dict(args.task_kwargs)
+    if "random" in task_kwargs:
+        raise ValueError(
+            f"--task-kwarg random={task_kwargs['random']} is not a task argument to set: the "
+            "task's random state is seeded by --seed (use --seed N)."
+        )
+    return task_kwargs
 
 
 def _config(args: argparse.Namespace) -> AIPoLConfig:
+    from aipol_mj.aipol import AIPoLConfig
+
     overrides = dict(args.overrides)
     if "model_free" in overrides:
         raise ValueError("--set model_free is not a field to set; use --model-free.")
+    _resolve_task(args)
     task = args.task if args.domain.startswith(PREFIX) else None
     return AIPoLConfig.for_domain(
         args.domain, model_free=args.model_free, task=task,
-        task_kwargs=dict(args.task_kwargs), **overrides
+        task_kwargs=_task_kwargs(args), **overrides
     )
 
 
@@ -548,10 +698,14 @@ def _agent_path(path: Path) -> Path:
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    task = _task_name(args.domain, args.task)
-    validate_output_file(_agent_path(args.out), "agent file")
+    from aipol_mj.aipol import AIPoL
+
+    _resolve_task(args)
+    task = args.task
+    # Every argument (task, config, task arguments) is checked before --out's folder is made.
     config = _config(args)
-    env = suite.load(args.domain, task, task_kwargs={**dict(args.task_kwargs), "random": args.seed})
+    env = suite.load(args.domain, task, task_kwargs={**_task_kwargs(args), "random": args.seed})
+    validate_output_file(_agent_path(args.out), "agent file")
     agent = AIPoL(config).fit(env, seed=args.seed)
     path = agent.save(args.out)
     kind = "model-free (pi_Q)" if config.model_free else "model-based (pi_U)"
@@ -593,22 +747,58 @@ def _write_json(path: Path, document: dict) -> None:
         os.fsync(stream.fileno())
 
 
+def _load_agent(args: argparse.Namespace, task_kwargs: dict[str, Any],
+                output: tuple[str, Path | None]) -> Any:
+    """The `AIPoL` agent of ``--agent`` in its file's task: the task arguments
+    it was trained with, updated by ``task_kwargs`` (one that changes the task is refused),
+    seeded by ``--seed``. Sets ``args.domain`` and ``args.task`` to the file's task; DOMAIN
+    [TASK], if given, must name it. Refuses first an ``output`` (option, path) that is the
+    agent file itself (after links), which writing would destroy."""
+    option, path = output
+    with contextlib.suppress(OSError):  # a path not there yet is not the agent file
+        if path is not None and os.path.samefile(path, args.agent):
+            raise ValueError(f"{option} {path} is the agent file {args.agent}; writing it "
+                             "would destroy the agent: give another path.")
+    from aipol_mj.aipol import AIPoL
+
+    agent = AIPoL.load(args.agent, task_kwargs={**task_kwargs, "random": args.seed})
+    domain, task = agent.task_signature_["domain"], agent.task_signature_["task"]
+    if args.domain is not None and (args.domain, args.task) != (domain, task):
+        raise ValueError(f"{args.agent} holds an agent fitted for another task: {domain}/{task} "
+                         f"in the file, {args.domain}/{args.task} on the command line; leave "
+                         "DOMAIN [TASK] out (the file names its task).")
+    args.domain, args.task = domain, task
+    return agent
+
+
 def _run_evaluate(args: argparse.Namespace) -> int:
-    task = _task_name(args.domain, args.task)
-    task_kwargs = dict(args.task_kwargs)
+    from tqdm import tqdm
+
+    _resolve_task(args, agent_names_it=args.agent is not None)
+    task = args.task
+    task_kwargs = _task_kwargs(args)
+    if args.agent is not None and args.jobs > 1:
+        raise ValueError(
+            f"--jobs {args.jobs} spreads trainings over processes (evaluate without --agent); "
+            "the episodes of one agent file play in one process: drop --jobs."
+        )
     started = time.perf_counter()
-    # Everything is checked before the runs: bad seeds, an unwritable or full --json path.
+    # Everything is checked before the runs: bad seeds, an unwritable or full --json path;
+    # the config and the task's arguments before --json's folder is made.
+    if args.agent is None:
+        config = _config(args)
+        suite.load(args.domain, task, task_kwargs={**task_kwargs, "random": args.seed})
     if args.json is not None:
         validate_output_file(args.json, "--json file")
     if args.agent is None:
         records = iter_trials(
-            args.domain, task, _config(args), args.runs, seed=args.seed,
+            args.domain, task, config, args.runs, seed=args.seed,
             task_kwargs=task_kwargs, max_steps=args.max_steps, n_jobs=args.jobs,
         )
         what, unit = f"{_plural(args.runs, 'run')} (one training and one episode each)", "run"
     else:
-        env = suite.load(args.domain, task, task_kwargs={**task_kwargs, "random": args.seed})
-        agent = AIPoL.load(args.agent, env=env)
+        agent = _load_agent(args, task_kwargs, ("--json", args.json))
+        env, task = agent.env, args.task
         if args.model_free != agent.config.model_free or args.overrides:
             raise ValueError(
                 f"{args.agent} holds a {'model-free' if agent.config.model_free else 'model-based'}"
@@ -653,22 +843,34 @@ def format_summary(summary: dict[str, Any]) -> str:
     (`CRITERION_MEASURES`), the episode return (first, the headline of dm_control's tasks,
     which have no success criterion) and the timings.
     """
+    from aipol_mj.experiments.evaluation import CRITERION_MEASURES
+
     runs = summary["runs"]
     lines = []
     if summary.get("successes") is not None:
         lines.append(f"{'successes':<28} {summary['successes']} / {runs}")
+    if summary.get("capped"):
+        lines.append(f"{'capped (no success decided)':<28} {summary['capped']} / {runs}")
     if summary.get("diverged"):
         lines.append(f"{'diverged (failed runs)':<28} {summary['diverged']} / {runs}")
     lines.append(f"{'':<28} {'mean':>10} {'median':>10} {'min':>10} {'max':>10}")
     criterion = summary.get("criterion")
     measures = CRITERION_MEASURES.get(criterion, tuple(_SUMMARY_LABELS))
-    keys = dict.fromkeys(("return", *measures, "train_seconds", "decision_us"))
+    keys = dict.fromkeys(("return", *measures, "train_seconds", "decision_us", "decision_mean_us"))
     for key in keys:
         stats = summary.get(key)
         if stats:
-            values = " ".join(f"{stats[s]:10.4g}" for s in ("mean", "median", "min", "max"))
+            values = " ".join(_cell(stats[s]) for s in ("mean", "median", "min", "max"))
             lines.append(f"{_SUMMARY_LABELS[key]:<28} {values}")
     return "\n".join(lines)
+
+
+def _cell(value: float) -> str:
+    """A table cell, 10 wide: a whole number or one of 10,000 and more as an integer with
+    thousands separators (30,000 steps, never 3e+04), others to 4 significant digits."""
+    if math.isfinite(value) and (float(value).is_integer() or abs(value) >= 1e4):
+        return f"{round(value):>10,}"
+    return f"{value:10.4g}"
 
 
 # The command ---------------------------------------------------------------------------------
@@ -677,9 +879,11 @@ def format_summary(summary: dict[str, Any]) -> str:
 def _add_train_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "train",
+        usage="%(prog)s DOMAIN [TASK] --out PATH [options]",
         help="fit an AIPoL agent on a suite task and save it (.npz)",
         description="Generates the counter-demonstrations, fits U (and Q with --model-free) "
-        "with the domain's defaults (aipol_mj.aipol.config), and writes the agent file.",
+        "with the domain's defaults (aipol_mj.aipol.config), and writes the agent file. "
+        f"{_TASK_SYNTAX} Every argument is checked before --out's folder is made.",
     )
     _add_train_arguments(parser)
     parser.set_defaults(run=_run_train)
@@ -688,8 +892,11 @@ def _add_train_parser(subparsers) -> None:
 def _add_evaluate_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "evaluate",
+        usage="%(prog)s DOMAIN [TASK] [--runs N] [options]\n"
+        "       %(prog)s [DOMAIN [TASK]] --agent FILE [--runs N] [options]",
         help="N runs of AIPoL (N trainings, one episode each), or N episodes of a saved agent",
-        description="Prints a summary table; --json writes {runs: [...], summary: {...}}.",
+        description="Prints a summary table; --json writes {runs: [...], summary: {...}}. "
+        f"{_TASK_SYNTAX} With --agent, DOMAIN [TASK] may be left out: the file names its task.",
     )
     _add_evaluate_arguments(parser)
     parser.set_defaults(run=_run_evaluate)
@@ -710,6 +917,8 @@ def build_parser() -> argparse.ArgumentParser:
         _add_evaluate_parser,
     ):
         add(subparsers)
+    for command in subparsers.choices.values():  # for main's messages about extra arguments
+        command.set_defaults(command_parser=command)
     return parser
 
 
@@ -717,7 +926,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs the command; exit status 2 with a one-line message for bad input (argparse's own
     for a malformed option), 130 when interrupted (Ctrl-C), 143 on SIGTERM (``evaluate``
     writes its finished runs first). Other exceptions are bugs: they propagate."""
-    args = build_parser().parse_args(argv)
+    args, extra = build_parser().parse_known_args(argv)
+    if extra:  # the command's own `error`: its name in the message, and the form to use
+        hint = ""
+        if "domain" in args and not all(word.startswith("-") for word in extra):
+            hint = f" (the task follows the domain: {_task_form(args.command)} [options])"
+        args.command_parser.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
     try:
         return args.run(args)
     except BrokenPipeError:  # the reader went away (`aipol-mj tasks | head`): not an error

@@ -12,8 +12,15 @@ to open in a browser) set each claim of the paper beside the measured value with
 and ``OUT/videos/<domain>.mp4`` shows one episode of a model-based AIPoL agent per domain
 (`aipol_mj.reports`). ``OUT/timings.json`` keeps the wall and CPU time of every invocation, so
 that a rerun reusing the stored runs reports the timings of those that ran them; a rerun
-without videos lists the videos already there. This module only orchestrates; ``aipol-mj
-reproduce`` is its command line (`aipol_mj.cli`).
+without videos lists the videos already there, and one with videos reuses those whose key
+matches (`aipol_mj.reports.videos`). This module only orchestrates; ``aipol-mj reproduce`` is
+its command line (`aipol_mj.cli`).
+
+Before any run, `plan_reproduction` counts the runs to do and those stored, and estimates
+their CPU time from measured per-run costs (`RunCosts`): the CPU time of the finished runs
+this output's database holds, per experiment, or else the documented figures
+`DOCUMENTED_RUN_CPU_S`. Work estimated above `CONFIRM_CPU_S` starts only with ``yes=True``
+(``--yes``); the progress bar advances by the same expected costs, so that its ETA holds.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ import datetime
 import os
 import resource
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +41,7 @@ from aipol_mj import experiments as ex  # `experiments` names reproduce's argume
 from aipol_mj.experiments.store import ResultStore, RunRecord
 from aipol_mj.experiments.sweep import (
     Experiment,
+    available_cpus,
     check_backend,
     default_database,
     experiment_records,
@@ -52,7 +60,164 @@ from aipol_mj.reports.results import (
 from aipol_mj.reports.videos import existing_videos, record_videos
 from aipol_mj.validation import validate_output_folder
 
-__all__ = ["ReproduceReport", "check_experiments", "prepare_output", "reproduce"]
+__all__ = [
+    "CONFIRM_CPU_S",
+    "DOCUMENTED_RUN_CPU_S",
+    "ReproducePlan",
+    "ReproduceReport",
+    "RunCosts",
+    "check_experiments",
+    "plan_reproduction",
+    "prepare_output",
+    "reproduce",
+]
+
+#: Work estimated above this many CPU seconds starts only when confirmed (``yes``, ``--yes``).
+CONFIRM_CPU_S = 30 * 60.0
+#: CPU seconds per run where no run of the experiment is stored yet, measured by a fresh
+#: ``aipol-mj reproduce --quick`` (docs/quick) on one core of a 2-core x86_64 machine. The
+#: bicycle's is per run of 3,000 steps (quick scale); a run's cost there grows with the steps
+#: it balances, so a config of S steps counts ``fixed + per_step * S`` (`RunCosts`).
+DOCUMENTED_RUN_CPU_S = {
+    ex.FRICTION: 7.3,
+    ex.BICYCLE: 4.3,
+    ex.MAPS: 16.4,
+    ex.PENDULUM: 2.5,
+}
+#: The bicycle's per-step part of a run's cost, from the same measurements: the runs that
+#: balanced all 3,000 steps against those that fell early (CPU seconds per step).
+BICYCLE_CPU_PER_STEP_S = 1.19e-3
+_DOCUMENTED_STEPS = 3_000
+
+
+class RunCosts:
+    """The expected CPU seconds of a run of each experiment, from measured per-run costs.
+
+    For an experiment with finished runs in ``stored``, their mean CPU time (``cpu_s``; a
+    bicycle run that balanced every step scaled to the steps asked for, as it would balance
+    as long, one that fell counted as it is); for the others, `DOCUMENTED_RUN_CPU_S`.
+    ``basis`` says which, per experiment.
+    """
+
+    def __init__(self, stored: dict[str, list[RunRecord]]) -> None:
+        self._measured: dict[str, list[tuple[float, int | None, bool]]] = {}
+        for name, records in stored.items():
+            timed = [
+                (float(r.result["cpu_s"]), r.config.get("steps"), bool(r.result.get("success")))
+                for r in records
+                if r.status == "finished" and isinstance(r.result.get("cpu_s"), (int, float))
+            ]
+            if timed:
+                self._measured[name] = timed
+        self.basis = {
+            name: f"{len(self._measured[name])} stored runs" if name in self._measured
+            else "documented figures" for name in stored
+        }
+
+    def __call__(self, experiment: Experiment, config: dict) -> float:
+        """The expected CPU seconds of one run of ``config`` (`sweep.run_sweep`'s ``cost``)."""
+        steps = config.get("steps") if experiment.name == ex.BICYCLE else None
+        measured = self._measured.get(experiment.name)
+        if measured:
+            seconds = [
+                cpu * (steps / done if success and steps and done else 1.0)
+                for cpu, done, success in measured
+            ]
+            return max(sum(seconds) / len(seconds), 1e-3)
+        documented = DOCUMENTED_RUN_CPU_S[experiment.name]
+        if steps:
+            fixed = documented - BICYCLE_CPU_PER_STEP_S * _DOCUMENTED_STEPS
+            return fixed + BICYCLE_CPU_PER_STEP_S * steps
+        return documented
+
+
+@dataclasses.dataclass
+class ReproducePlan:
+    """What a `reproduce` call is about to do, before it runs anything."""
+
+    out: Path
+    scale: str
+    #: Per experiment: (runs in its grid, runs already stored, expected CPU seconds to do).
+    experiments: dict[str, tuple[int, int, float]]
+    basis: dict[str, str]
+    workers: int | None
+    backend: str
+
+    @property
+    def total(self) -> int:
+        return sum(total for total, _, _ in self.experiments.values())
+
+    @property
+    def stored(self) -> int:
+        return sum(stored for _, stored, _ in self.experiments.values())
+
+    @property
+    def cpu_s(self) -> float:
+        return sum(cpu for _, _, cpu in self.experiments.values())
+
+    def lines(self) -> list[str]:
+        """The plan in words: scale, runs, estimated CPU (and wall) time, output folder."""
+        wall = (
+            f", about {_duration(self.cpu_s / self.workers)} of wall time on {self.workers} "
+            "workers" if self.workers and self.backend == "local" else ""
+        )
+        lines = [
+            f"scale: {self.scale}; output folder: {self.out}",
+            f"runs: {self.total - self.stored:,} to do, {self.stored:,} already stored "
+            f"(of {self.total:,})",
+            f"estimated CPU time of the runs to do: {_duration(self.cpu_s)}{wall}",
+        ]
+        for name, (total, stored, cpu) in self.experiments.items():
+            lines.append(
+                f"  {name}: {total - stored:,} to do, {stored:,} stored, {_duration(cpu)} "
+                f"(per-run cost from {self.basis[name]})"
+            )
+        return lines
+
+
+def _duration(seconds: float) -> str:
+    """'45 s', '12.5 CPU-min' style durations: seconds, minutes or hours."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 90 * 60:
+        return f"{seconds / 60:,.1f} min"
+    return f"{seconds / 3600:,.1f} h"
+
+
+def plan_reproduction(
+    built: Sequence[Experiment],
+    store: ResultStore,
+    out: Path,
+    quick: bool,
+    backend: str = "local",
+    workers: int | None = None,
+    retry_failed: bool = False,
+) -> tuple[ReproducePlan, RunCosts]:
+    """The plan of a reproduction (runs to do, stored, their expected CPU time), and the
+    per-run costs it used; reads the stored rows, so a corrupt one is refused here, before
+    any run."""
+    stored = _stored(store, built)
+    costs = RunCosts(stored)
+    counts = {}
+    for experiment in built:
+        done = {
+            (r.config_hash, r.seed) for r in stored[experiment.name]
+            if r.status == "finished" or not retry_failed
+        }
+        todo = [c for d, s, c in experiment.keys() if (d, s) not in done]
+        counts[experiment.name] = (
+            len(experiment), len(experiment) - len(todo),
+            sum(costs(experiment, config) for config in todo),
+        )
+    if backend == "local":
+        workers = min(workers or available_cpus(), available_cpus())
+    return (
+        ReproducePlan(
+            out=out, scale="quick (reduced)" if quick else "paper", experiments=counts,
+            basis=costs.basis, workers=workers, backend=backend,
+        ),
+        costs,
+    )
 
 
 def check_experiments(names: Sequence[str] | None) -> tuple[str, ...]:
@@ -86,6 +251,9 @@ def reproduce(
     videos: bool = True,
     retry_failed: bool = False,
     progress: bool = True,
+    yes: bool = False,
+    announce: Callable[[str], None] | None = None,
+    reuse_videos: bool = True,
 ) -> ReproduceReport:
     """Runs the paper's experiments and writes their figures, tables, results.md and videos.
 
@@ -97,10 +265,15 @@ def reproduce(
       grids: Per experiment, grid parameters replacing the scale's (see `experiments.build`).
       videos: Record one MP4 per domain.
       retry_failed: Run the runs stored as failed again.
+      yes: Start work estimated above `CONFIRM_CPU_S` (without it, such a call refuses).
+      announce: Called with each line of the plan (`ReproducePlan.lines`) before any run.
+      reuse_videos: Keep a video whose key matches (`aipol_mj.reports.videos`).
 
     Raises:
       ValueError: for an unknown experiment or backend, bad grid values, an output folder
-        that cannot be written, or a database file that is not this package's.
+        that cannot be written, a database file that is not this package's (or a corrupt
+        row), a timings file that is not one of a reproduction, or unconfirmed work above
+        `CONFIRM_CPU_S`; all before any run.
     """
     begin = time.perf_counter()
     names = check_experiments(experiments)
@@ -115,11 +288,23 @@ def reproduce(
     ]
     out = prepare_output(out)
     database = default_database(out)
+    earlier = read_sessions(out)  # a bad timings file is refused now, not after the work
     session: dict[str, Any] = {
         "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "backend": backend,
+        "scale": "quick" if quick else "paper",
     }
     with ResultStore(database) as store:
+        plan, costs = plan_reproduction(built, store, out, quick, backend, workers, retry_failed)
+        for line in plan.lines() if announce else ():
+            announce(line)
+        if plan.cpu_s > CONFIRM_CPU_S and not yes:
+            raise ValueError(
+                f"this reproduction ({plan.scale} scale) has {plan.total - plan.stored:,} runs "
+                f"to do, an estimated {_duration(plan.cpu_s)} of CPU time (over "
+                f"{_duration(CONFIRM_CPU_S)}); add --yes (yes=True) to start it, or --quick "
+                "for the reduced scale."
+            )
         cpu = CpuClock()
         # Fig. 3's few long runs first, so that no core idles at the end.
         sweep = run_sweep(
@@ -130,9 +315,12 @@ def reproduce(
             workers=workers,
             retry_failed=retry_failed,
             progress=progress,
+            cost=costs,
         )
         session.update(
-            executed=sweep.executed, failed=sweep.failed, workers=sweep.workers,
+            executed=sweep.executed, reused=sweep.skipped, total=plan.total,
+            failed=sweep.failed, workers=sweep.workers,
+            estimated_cpu_s=plan.cpu_s,
             sweep_wall_s=sweep.seconds,
             # Ray's workers run elsewhere: their CPU time is not this machine's to read.
             sweep_cpu_s=cpu.seconds() if backend == "local" else None,
@@ -146,7 +334,7 @@ def reproduce(
             report.claims.extend(claims_of(experiment.name, table))
         session["figures_wall_s"] = time.perf_counter() - started
         stored = _stored(store, built)
-    sessions = [*read_sessions(out), session]
+    sessions = [*earlier, session]
     report.sessions = sessions
     results, page = out / "results.md", out / "index.html"
     report.files += [results, page]
@@ -163,7 +351,7 @@ def reproduce(
     if videos:
         started = time.perf_counter()
         try:
-            report.videos = record_videos(out, progress=progress)
+            report.videos = record_videos(out, progress=progress, reuse=reuse_videos)
             session["videos_wall_s"] = time.perf_counter() - started
         except (RuntimeError, ValueError, OSError) as error:  # no OpenGL, no ffmpeg
             report.warnings.append(f"videos not recorded: {error}")

@@ -255,7 +255,7 @@ def test_a_task_kwarg_beyond_float_range_is_a_message():
 # Lost work and resources: refused before the work, finished work kept ---------------------
 
 
-def _fake_trial(domain, task, config, seed, task_kwargs, max_steps):
+def _fake_trial(domain, task, config, seed, task_kwargs, max_steps, *progress):
     """A run's record in no time (the runs' own tests train for real)."""
     return {"seed": seed, "success": True, "steps": 100 + seed}
 
@@ -322,7 +322,7 @@ _TERMINATED = """
 import sys, time
 from aipol_mj import cli
 from aipol_mj.experiments import evaluation
-def trial(domain, task, config, seed, task_kwargs, max_steps):
+def trial(domain, task, config, seed, task_kwargs, max_steps, *progress):
     if seed == 2:
         print("two finished", flush=True)
         time.sleep(60)

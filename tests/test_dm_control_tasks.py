@@ -149,8 +149,8 @@ def test_the_command_line_trains_on_a_dm_control_task(tmp_path, capsys):
     argv = ["train", "dm_control/pendulum", "--task", "swingup", "--out", str(out)]
     assert main([*argv, "--set", "n_cds=2", "--set", "cd_length=50"]) == 0
     assert AIPoL.load(out).env.task.name == ("dm_control/pendulum", "swingup")
-    assert main(["train", "dm_control/pendulum", "--out", str(out)]) == 2
-    assert "needs --task; valid: swingup" in capsys.readouterr().err
+    assert main(["train", "dm_control/cartpole", "--out", str(out)]) == 2
+    assert "several tasks" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

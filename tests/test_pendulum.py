@@ -140,8 +140,8 @@ def test_a_run_that_is_up_at_the_end_for_fewer_than_3_steps_fails():
     env = suite.load("pendulum", "swingup", task_kwargs={"random": 1, "start": "uniform"})
     record = run_episode(_Scripted(env, _swing_and_hold), env, seed=1, max_steps=24)
     # Up again at observations 23 and 24 only: two up states, not the three of a success.
-    assert not record["success"] and record["time_to_up"] is None
-    assert run_episode(_Scripted(env, _swing_and_hold), env, seed=1, max_steps=25)["success"]
+    assert not record["stayed_up"] and record["time_to_up"] is None
+    assert run_episode(_Scripted(env, _swing_and_hold), env, seed=1, max_steps=25)["stayed_up"]
 
 
 def test_best_swing_up_from_upright_is_immediate_and_a_too_fast_start_can_come_back(optimum):

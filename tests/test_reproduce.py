@@ -185,15 +185,17 @@ def test_claims_compare_methods():
     assert moderate.measured == (
         "AIPoL (known model) needs fewer mean steps at 1 of the 1 frictions where either "
         "reaches the goal (AIPoL vs SARSA: at 0.015, 240 vs 400); both miss the goal (1,000 "
-        "steps, the cap) at 0.02"
+        "steps, the cap) at 0.02: the claim holds at 1 of the 2 frictions of its range"
     )
-    assert moderate.verdict == "reproduced"
+    # Neither method reaches the goal on half the claimed range: not the whole range.
+    assert moderate.verdict == "partly"
     low = claims["low friction"]
     assert low.measured.startswith("SARSA needs fewer mean steps at 1 of the 1 frictions")
     assert low.verdict == "reproduced"
     high = claims["high friction"]
-    assert high.measured == "some method reaches the goal up to friction 0.015; none from 0.02"
-    assert high.verdict == "qualitative"
+    # "Above .02": a grid that stops at .02 does not test it.
+    assert high.measured == "the grid stops at friction 0.02: no run above .02"
+    assert high.verdict == "not tested"
     # SARSA wins at the moderate friction: AIPoL's claim is then not reproduced there.
     rows[3]["steps_mean"] = 200.0
     claims = {c.claim.split(":")[0]: c for c in claims_of(experiments.FRICTION, rows)}
@@ -226,7 +228,8 @@ def test_pendulum_claims_per_unit_reading_with_the_control_and_the_defaults_neig
 
     def row(units, C, gamma, successes, control=False):
         return {"cds": "default", "units": units, "C": C, "gamma": gamma, "control": control,
-                "runs": 10, "successes": successes, "reached_up": 10, "time_to_up_mean": 5.0}
+                "runs": 10, "successes": successes, "reached_up": 10,
+                "time_up_for_good_mean": 5.0 if successes else None}
 
     rows = [row(u, C, g, 2 if g == 10.0 else 10) for u in ("scaled", "paper")
             for C in (1e-5, default.u_C, 1.0) for g in (2.2, default.u_gamma, 10.0)]
@@ -236,7 +239,7 @@ def test_pendulum_claims_per_unit_reading_with_the_control_and_the_defaults_neig
     verdicts = {c.claim: c.verdict for c in found}
     good = ("[paper units, default CDs] C = 1, 1/sigma^2 in [1.7, 2.7]: up in about 3 s, "
             "and stays")
-    assert claims[good].startswith("10 of 10 runs swing up and stay up; up after 5.0 s")
+    assert claims[good].startswith("10 of 10 runs swing up and stay up; up for good after 5.0 s")
     assert verdicts[good] == "partly"  # up and stayed up, but after 5 s rather than about 3
     mine = next(k for k in claims if k.startswith("[scaled units, default CDs] this"))
     # Its neighbours include the cells at 1/sigma^2 10, which fail 8 runs of 10.

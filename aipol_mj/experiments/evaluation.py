@@ -20,7 +20,17 @@ Metrics of an episode (a JSON-ready dict):
   ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up;
   ``'return'`` (dm_control's tasks and a user's `AIPoLTask`) none: ``success`` is None and the
   return is the measure.
-- ``decision_us``: median wall time of one decision of the agent, in microseconds.
+- ``capped``: ``max_steps`` cut the episode before its end; its ``success`` is then None (not
+  decided) unless it reached its goal; `summarize` counts them in ``capped``.
+- ``decision_us``: median wall time of one decision of the agent, in microseconds;
+  ``decision_mean_us``: their mean, the cost per control step amortised over the episode (a
+  planner that replans every few steps and otherwise reads its plan has a small median and a
+  mean that shows its cost).
+
+Progress: with ``progress=None`` (`run_episode`, `iter_episodes`, `iter_trials`), a bar over
+an episode's steps follows tqdm's convention (shown on a terminal, off otherwise); ``True``
+always shows it, ``False`` never. `iter_trials` shows it only for a few serial runs
+(`STEP_BAR_RUNS`), where one run is long enough to sit at 0 of N for minutes.
 
 A run or episode whose physics diverges (``dm_control``'s ``PhysicsError``, in training or in
 the episode) is kept by `evaluate` and `run_trials` as a failed record, ``{"seed": ...,
@@ -51,6 +61,8 @@ from aipol_mj.suite.environment import flat_observation, seed_task
 from aipol_mj.validation import validate_choice
 
 CRITERIA = ("goal", "balance", "swing_up", "return")
+#: `iter_trials` and `iter_episodes` give each episode a step bar only up to this many runs.
+STEP_BAR_RUNS = 3
 #: The summary rows that mean something under each criterion (besides the return and timings).
 CRITERION_MEASURES = {
     "goal": ("steps_to_goal", "steps"),
@@ -79,8 +91,12 @@ def run_episode(
     seed: int,
     criterion: str | None = None,
     max_steps: int | None = None,
+    progress: bool | None = False,
 ) -> dict[str, Any]:
-    """Plays one episode of ``agent`` in ``env`` from a reset seeded by ``seed``."""
+    """Plays one episode of ``agent`` in ``env`` from a reset seeded by ``seed``.
+
+    ``progress``: a bar over the episode's steps (None: tqdm's rule, shown on a terminal).
+    """
     criterion = success_criterion(env.task) if criterion is None else criterion
     validate_choice("criterion", criterion, CRITERIA)
     _check_max_steps(max_steps)
@@ -93,22 +109,38 @@ def run_episode(
     limit = np.inf if max_steps is None else max_steps
     clock = time.perf_counter
     episode_return = 0.0
-    while not time_step.last() and len(decisions) < limit:
-        started = clock()
-        index = agent.act_now()
-        decisions.append(clock() - started)
-        time_step = env.step(actions[index])
-        episode_return += float(time_step.reward or 0.0)
-        observations.append(flat_observation(env))
-        if criterion == "swing_up":
-            successes.append(bool(task.success))
-            streaks.append(int(task.steps_up))
+    bar = None
+    if progress is not False:
+        total = min(getattr(env, "_step_limit", np.inf), limit)
+        bar = tqdm(total=None if np.isinf(total) else int(total), desc="episode", unit="step",
+                   leave=False, disable=None if progress is None else False)
+    try:
+        while not time_step.last() and len(decisions) < limit:
+            started = clock()
+            index = agent.act_now()
+            decisions.append(clock() - started)
+            time_step = env.step(actions[index])
+            episode_return += float(time_step.reward or 0.0)
+            observations.append(flat_observation(env))
+            if criterion == "swing_up":
+                successes.append(bool(task.success))
+                streaks.append(int(task.steps_up))
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     record = _metrics(
         task, np.array(observations), decisions, successes, streaks, criterion,
         env.control_timestep(),
     )
     record["return"] = episode_return
     record["criterion"] = criterion
+    # Cut by max_steps before its end: balance and swing-up are decided at the episode's end,
+    # so a capped episode claims no success unless it reached its goal, and says it was capped.
+    record["capped"] = not time_step.last()
+    if record["capped"] and not (criterion == "goal" and record["success"]):
+        record["success"] = None
     return record
 
 
@@ -141,6 +173,7 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
         "time_to_up": None,
         "stayed_up": None,
         "decision_us": float(np.median(decisions) * 1e6) if decisions else None,
+        "decision_mean_us": float(np.mean(decisions) * 1e6) if decisions else None,
     }
     if criterion == "swing_up":
         record["time_first_up"] = None
@@ -164,7 +197,7 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
     return record
 
 
-_NOT_STATS = ("success", "seed", "diverged", "error", "criterion")
+_NOT_STATS = ("success", "seed", "diverged", "error", "criterion", "capped")
 
 
 def summarize(records: Iterable[dict[str, Any]]) -> dict[str, Any]:
@@ -183,6 +216,7 @@ def summarize(records: Iterable[dict[str, Any]]) -> dict[str, Any]:
         summary["successes"] = int(sum(bool(r["success"]) for r in records))
         summary["success_rate"] = summary["successes"] / len(records) if records else None
     summary["diverged"] = int(sum(bool(r.get("diverged")) for r in records))
+    summary["capped"] = int(sum(bool(r.get("capped")) for r in records))
     # Keys of every record, in order of appearance: a diverged record has only a few.
     keys = [k for k in dict.fromkeys(k for r in records for k in r) if k not in _NOT_STATS]
     for key in keys:
@@ -228,9 +262,12 @@ def iter_episodes(
     seed: int = 0,
     criterion: str | None = None,
     max_steps: int | None = None,
+    step_progress: bool | None = False,
 ) -> Iterator[dict[str, Any]]:
     """The episode records of `evaluate`, one at a time as each ends (arguments checked at
-    the call): a caller keeps the finished ones if it is interrupted."""
+    the call): a caller keeps the finished ones if it is interrupted. ``step_progress``: a
+    bar over each episode's steps (`run_episode`'s ``progress``; None shows it on a terminal
+    for at most `STEP_BAR_RUNS` episodes)."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}.")
     _check_seeds(seed, episodes, "episodes")
@@ -238,10 +275,12 @@ def iter_episodes(
         validate_choice("criterion", criterion, CRITERIA)
     _check_max_steps(max_steps)
 
+    steps_bar = False if step_progress is None and episodes > STEP_BAR_RUNS else step_progress
+
     def records() -> Iterator[dict[str, Any]]:
         for k in range(episodes):
             try:
-                record = run_episode(agent, env, seed + k, criterion, max_steps)
+                record = run_episode(agent, env, seed + k, criterion, max_steps, steps_bar)
             except control.PhysicsError as error:
                 record = _diverged(seed + k, error)
             record["seed"] = seed + k
@@ -271,10 +310,12 @@ def train_and_evaluate(
     seed: int,
     task_kwargs: dict | None = None,
     max_steps: int | None = None,
+    progress: bool | None = False,
 ) -> dict[str, Any]:
-    """One run: a fresh env and agent trained with ``seed``, then one evaluation episode."""
+    """One run: a fresh env and agent trained with ``seed``, then one evaluation episode
+    (``progress``: its step bar, as in `run_episode`)."""
     env = suite.load(domain, task, task_kwargs={**(task_kwargs or {}), "random": seed})
-    return fit_and_evaluate(env, config, seed, max_steps)
+    return fit_and_evaluate(env, config, seed, max_steps, progress=progress)
 
 
 def constant_pseudo_value(rows: np.ndarray) -> np.ndarray:
@@ -289,6 +330,7 @@ def fit_and_evaluate(
     seed: int,
     max_steps: int | None = None,
     control_u: bool = False,
+    progress: bool | None = False,
 ) -> dict[str, Any]:
     """Trains an agent on ``env`` with ``seed`` and plays one episode; its record.
 
@@ -298,7 +340,7 @@ def fit_and_evaluate(
     agent = AIPoL(config).fit(env, seed=seed)
     if control_u:
         agent.set_pseudo_value(constant_pseudo_value)
-    record = run_episode(agent, env, seed, max_steps=max_steps)
+    record = run_episode(agent, env, seed, max_steps=max_steps, progress=progress)
     record["seed"] = seed
     record["train_seconds"] = agent.fit_seconds_["total"]
     if config.model_free:
@@ -306,10 +348,11 @@ def fit_and_evaluate(
     return record
 
 
-def _trial(domain, task, config, seed, task_kwargs, max_steps) -> dict[str, Any]:
+def _trial(domain, task, config, seed, task_kwargs, max_steps, progress=False) -> dict[str, Any]:
     """`train_and_evaluate`, with a divergence kept as a failed run (module-level: picklable)."""
     try:
-        return train_and_evaluate(domain, task, config, seed, task_kwargs, max_steps)
+        bar = {} if progress is False else {"progress": progress}  # no bar: the plain call
+        return train_and_evaluate(domain, task, config, seed, task_kwargs, max_steps, **bar)
     except control.PhysicsError as error:
         return _diverged(seed, error)
 
@@ -348,8 +391,13 @@ def iter_trials(
     task_kwargs: dict | None = None,
     max_steps: int | None = None,
     n_jobs: int = 1,
+    step_progress: bool | None = False,
 ) -> Iterator[dict[str, Any]]:
     """The records of `run_trials`, in seed order, one at a time as the runs end.
+
+    ``step_progress``: a bar over each run's episode steps in serial runs (`run_episode`'s
+    ``progress``; None shows it on a terminal, for at most `STEP_BAR_RUNS` runs); workers of
+    parallel runs show none.
 
     Arguments are checked at the call, before any run. Runs are started as they are needed
     (at most two per process in flight), so that any number of runs costs memory only for the
@@ -367,9 +415,11 @@ def iter_trials(
     n_jobs = min(n_jobs, runs, available_cpus())
     seeds = iter(range(seed, seed + runs))
 
+    steps_bar = False if step_progress is None and runs > STEP_BAR_RUNS else step_progress
+
     def serial() -> Iterator[dict[str, Any]]:
         for s in seeds:
-            yield _trial(domain, task, config, s, task_kwargs, max_steps)
+            yield _trial(domain, task, config, s, task_kwargs, max_steps, steps_bar)
 
     def parallel() -> Iterator[dict[str, Any]]:
         pool = local_pool(n_jobs)

@@ -102,7 +102,10 @@ def run(config: dict, seed: int) -> dict[str, Any]:
 
 def table(records: Sequence[RunRecord]) -> list[dict[str, Any]]:
     """Per (CDs, units, C, 1/sigma^2, control): successes (ending up and staying up), how
-    many reached the up-state at all, and its time."""
+    many reached the up-state at all, and two times, each as a mean and a median of the same
+    runs: ``time_first_up_*``, the time the pendulum first got up (kept or not), over the runs
+    that reached the up-state; ``time_up_for_good_*``, the time it got up for good (the up
+    run the episode ends in), over the successful runs."""
     rows = []
 
     def key(config: dict) -> tuple:
@@ -116,7 +119,7 @@ def table(records: Sequence[RunRecord]) -> list[dict[str, Any]]:
         # Reached the up-state at all (kept or not); older records lack time_first_up.
         first = [r.get("time_first_up", r["time_to_up"]) for r in done]
         times = np.array([t for t in first if t is not None])
-        up_times = np.array([r["time_to_up"] for r in done if r["success"]])
+        for_good = np.array([r["time_to_up"] for r in done if r["success"]])
         counts = outcome_counts(group)
         train = np.array([r["train_seconds"] for r in done if "train_seconds" in r])
         rows.append(
@@ -129,8 +132,10 @@ def table(records: Sequence[RunRecord]) -> list[dict[str, Any]]:
                 **counts,
                 "success_rate": counts["successes"] / len(done) if done else None,
                 "reached_up": len(times),
-                "time_to_up_mean": statistic(np.mean, times),
-                "time_to_up_median": statistic(np.median, up_times),
+                "time_first_up_mean": statistic(np.mean, times),
+                "time_first_up_median": statistic(np.median, times),
+                "time_up_for_good_mean": statistic(np.mean, for_good),
+                "time_up_for_good_median": statistic(np.median, for_good),
                 "train_seconds_max": statistic(np.max, train),
             }
         )

@@ -390,6 +390,8 @@ class ResultStore:
                 raise ValueError("its config is not a JSON object")
             if status == "finished" and not isinstance(result, dict):
                 raise ValueError("it is finished without a JSON object as its result")
+            if status == "failed" and (not isinstance(error, str) or not error.strip()):
+                raise ValueError(f"it is failed without its error text (error {error!r})")
             return RunRecord(
                 experiment=experiment,
                 config_hash=digest,

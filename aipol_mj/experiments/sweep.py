@@ -57,6 +57,7 @@ __all__ = [
     "check_backend",
     "config_hash",
     "experiment_records",
+    "last_line",
     "local_pool",
     "run_sweep",
 ]
@@ -317,6 +318,7 @@ def run_sweep(
     workers: int | None = None,
     retry_failed: bool = False,
     progress: bool = True,
+    cost: Callable[[Experiment, dict], float] | None = None,
 ) -> SweepReport:
     """Runs every (config, seed) of ``experiments`` not yet in ``database``; returns a report.
 
@@ -330,6 +332,9 @@ def run_sweep(
         CPU of this machine (`available_cpus`); Ray uses every CPU of the cluster.
       retry_failed: Run again the runs stored as failed (their rows are replaced).
       progress: Show a progress bar with the ETA.
+      cost: ``cost(experiment, config)``, the expected cost of a run (any unit, > 0); the
+        bar then advances by each run's cost, not by one, so that its ETA holds when cheap and
+        costly runs are mixed. Without it every run weighs one.
 
     Raises:
       ValueError: for an unknown backend, a bad experiment, or a database that is not a sweep
@@ -348,13 +353,14 @@ def run_sweep(
     try:
         with SweepLock(store.path):
             return _run_locked(experiments, store, backend, address, workers, retry_failed,
-                                 progress)
+                               progress, cost)
     finally:
         if not isinstance(database, ResultStore):
             store.close()
 
 
-def _run_locked(experiments, store, backend, address, workers, retry_failed, progress):
+def _run_locked(experiments, store, backend, address, workers, retry_failed, progress,
+                cost=None):
     names = [e.name for e in experiments]
     report = SweepReport()
     begin = time.perf_counter()
@@ -369,6 +375,8 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
     if not pending:
         report.seconds = time.perf_counter() - begin
         return report
+    # Checked before any worker starts: a bad cost costs no run.
+    weights = {id(item): _weight(cost, item[0], item[3]) if cost else 1.0 for item in pending}
     # No more processes than runs to make, nor than CPUs to run them on.
     workers = min(workers or available_cpus(), len(pending), available_cpus())
     executor = _make_executor(backend, address, workers)
@@ -380,9 +388,19 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
             experiment, _, seed, config = item
             futures[executor.submit(experiment.run, config, seed)] = item
         desc = f"{'+'.join(names)} ({backend}, {executor.workers} workers)"
-        with tqdm(total=len(pending), desc=desc, unit="run", disable=not progress) as bar:
+        bar_options: dict[str, Any] = {"total": len(pending), "unit": "run"}
+        if cost is not None:  # a bar over the expected cost, the runs counted beside it
+            bar_options = {
+                "total": sum(weights.values()),
+                "bar_format": "{desc}: {percentage:3.0f}%|{bar}| {postfix} "
+                "[{elapsed}<{remaining}]",
+            }
+        with tqdm(desc=desc, disable=not progress, **bar_options) as bar:
+            if cost is not None:
+                bar.set_postfix_str(f"0/{len(pending)} runs", refresh=False)
             for future in concurrent.futures.as_completed(futures):
-                experiment, digest, seed, config = futures.pop(future)
+                item = futures.pop(future)
+                experiment, digest, seed, config = item
                 fields = _fields_of(future)
                 store.record(experiment.name, digest, seed, config, **fields)
                 report.executed += 1
@@ -390,15 +408,37 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
                     report.failed += 1
                     report.errors.append(
                         f"{experiment.name} seed {seed} {canonical_json(config)}: "
-                        f"{fields['error'].strip().splitlines()[-1]}"
+                        f"{last_line(fields['error'])}"
                     )
-                    bar.set_postfix(failed=report.failed)
-                bar.update()
+                if cost is not None:
+                    failed = f", {report.failed} failed" if report.failed else ""
+                    bar.set_postfix_str(f"{report.executed}/{len(pending)} runs{failed}",
+                                        refresh=False)
+                elif report.failed:
+                    bar.set_postfix(failed=report.failed, refresh=False)
+                bar.update(weights[id(item)])
         completed = True
     finally:
         executor.shutdown(cancel=not completed)
     report.seconds = time.perf_counter() - begin
     return report
+
+
+def _weight(cost: Callable[[Experiment, dict], float], experiment: Experiment,
+            config: dict) -> float:
+    """``cost(experiment, config)``, checked: a positive finite number."""
+    value = cost(experiment, config)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        0 < value < float("inf")
+    ):
+        raise ValueError(f"cost of an {experiment.name} run must be a number > 0, got {value!r}.")
+    return float(value)
+
+
+def last_line(error: str | None) -> str:
+    """The last non-blank line of a run's error text (its exception), or a placeholder."""
+    lines = [line for line in (error or "").splitlines() if line.strip()]
+    return lines[-1].strip() if lines else "(no error text stored)"
 
 
 def _fields_of(future: concurrent.futures.Future) -> dict[str, Any]:

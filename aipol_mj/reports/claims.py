@@ -3,7 +3,13 @@
 Verdicts (`VERDICTS`): ``reproduced`` (the measurement agrees with the claim), ``partly`` (it
 agrees in some runs or cells only), ``not reproduced``, ``qualitative`` (the paper states it in
 words or pictures, and a proxy measured here agrees in direction; units that differ from the
-paper's make it a comparison of shapes), and ``not measured`` (no finished runs).
+paper's make it a comparison of shapes; only for a claim the paper makes in words or pictures
+and measured through such a proxy), ``not tested`` (the claim lies outside the grid run: no
+run could test it), and ``not measured`` (no finished runs). ``reproduced`` needs the whole
+range a claim names: a claim that holds on part of its range is ``partly``.
+
+The claims this package makes of its own (its defaults, its controls), which the paper does
+not, are marked ``beyond`` and reported in a table of their own, "beyond the paper".
 """
 
 from __future__ import annotations
@@ -18,16 +24,19 @@ from aipol_mj.reports.figures import BICYCLE_NAMES, format_number
 Rows = Sequence[Mapping[str, Any]]
 
 
-REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_MEASURED = (
-    "reproduced", "partly", "not reproduced", "qualitative", "not measured"
+REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_TESTED, NOT_MEASURED = (
+    "reproduced", "partly", "not reproduced", "qualitative", "not tested", "not measured"
 )
-VERDICTS = (REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_MEASURED)
+VERDICTS = (REPRODUCED, PARTLY, NOT_REPRODUCED, QUALITATIVE, NOT_TESTED, NOT_MEASURED)
+#: The "paper" column of a claim the paper does not make (a `Claim` with ``beyond``).
+NOT_IN_PAPER = "(not in the paper)"
 #: What each verdict means, for the legend of the reports.
 VERDICT_MEANINGS = {
     REPRODUCED: "the measurement agrees with the claim",
-    PARTLY: "it agrees in some runs or grid cells only",
+    PARTLY: "it agrees in some runs or grid cells, or on part of the claimed range, only",
     NOT_REPRODUCED: "it does not agree",
     QUALITATIVE: "the paper shows it in words or pictures; a proxy measured here agrees",
+    NOT_TESTED: "the claim lies outside the grid that was run",
     NOT_MEASURED: "no finished runs",
 }
 
@@ -40,6 +49,8 @@ class Claim(NamedTuple):
     paper: str
     measured: str
     verdict: str = NOT_MEASURED
+    #: A claim of this package's own (its defaults, a control), not the paper's.
+    beyond: bool = False
 
 
 def _share(hits: int, total: int) -> str:
@@ -115,6 +126,10 @@ def _friction(rows: Rows) -> list[Claim]:
     def compare(low: float, high: float, label: str, paper: str, winner: str) -> None:
         """``winner`` ('aipol' or 'sarsa') needs fewer mean steps in ]low, high]."""
         chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
+        if not chosen:
+            claims.append(Claim(name, label, paper, f"the grid has no friction in ]{low:g}, "
+                                f"{high:g}]", NOT_TESTED))
+            return
         pairs = [
             (f, by[f, "model_based"], by[f, "sarsa"])
             for f in chosen
@@ -124,6 +139,7 @@ def _friction(rows: Rows) -> list[Claim]:
             and by[f, "sarsa"]["steps_mean"] is not None
         ]
         if not pairs:
+            claims.append(Claim(name, label, paper, "no finished runs of both methods"))
             return
         both_fail = [f for f, a, s in pairs if not a["successes"] and not s["successes"]]
         decided = [(f, a, s) for f, a, s in pairs if f not in both_fail]
@@ -150,12 +166,13 @@ def _friction(rows: Rows) -> list[Claim]:
             parts.append(
                 "both miss the goal (1,000 steps, the cap) at "
                 + ", ".join(f"{f:g}" for f in both_fail)
+                + f": the claim holds at {len(better[winner])} of the {len(pairs)} frictions "
+                "of its range"
             )
+        # The claim is over its whole range: a friction where neither method reaches the
+        # goal is one where it does not hold.
         claims.append(
-            Claim(
-                name, label, paper, "; ".join(parts),
-                _share(len(better[winner]), len(decided)) if decided else NOT_REPRODUCED,
-            )
+            Claim(name, label, paper, "; ".join(parts), _share(len(better[winner]), len(pairs)))
         )
 
     compare(
@@ -172,25 +189,29 @@ def _friction(rows: Rows) -> list[Claim]:
         "AIPoL dominated by SARSA (Fig. 1)",
         "sarsa",
     )
-    reached = [
-        f for f in frictions if any(by.get((f, m)) and by[f, m]["successes"] for m in ex.METHODS)
-    ]
-    above = [f for f in frictions if reached and f > max(reached)]
-    if not reached:
-        measured = "no method reaches the goal at any friction"
+    # "Both fail above .02": only frictions above .02 test it.
+    above = [f for f in frictions if f > 0.02]
+    if not above:
+        measured = f"the grid stops at friction {max(frictions):g}: no run above .02"
+        verdict = NOT_TESTED
     else:
-        measured = f"some method reaches the goal up to friction {max(reached):g}"
-        measured += (
-            "; none from " + ", ".join(f"{f:g}" for f in above) if above
-            else "; the grid has no friction where every method fails"
+        done = [f for f in above if any(by.get((f, m)) and by[f, m]["runs"] for m in ex.METHODS)]
+        fail = [
+            f for f in done
+            if not any(by.get((f, m)) and by[f, m]["successes"] for m in ex.METHODS)
+        ]
+        measured = (
+            f"every method misses the goal at {len(fail)} of the {len(done)} frictions above "
+            f".02 ({', '.join(f'{f:g}' for f in above)})"
         )
+        verdict = _share(len(fail), len(done))
     claims.append(
         Claim(
             name,
             "high friction: the engine cannot climb the hill, every method fails",
             "both fail above .02 (paper's dynamics)",
             measured,
-            QUALITATIVE if above else NOT_REPRODUCED,
+            verdict,
         )
     )
     return claims
@@ -226,7 +247,7 @@ def _bicycle(rows: Rows) -> list[Claim]:
                 (default.n_cds, default.cd_length, default.cd_start),
                 f"the defaults' {default.n_cds} CDs of up to {default.cd_length} states "
                 f"({default.cd_controller} rider, {default.cd_start} start) balance the bicycle",
-                "(not in the paper)",
+                NOT_IN_PAPER,
             ))
         for cell, claim, paper in cells:
             row = by.get(cell)
@@ -234,15 +255,28 @@ def _bicycle(rows: Rows) -> list[Claim]:
                 claims.append(Claim(
                     name, claim + where, paper,
                     f"{_count(row)} balance {row['steps']:,} steps",
-                    _share(row["successes"], row["runs"]),
+                    _share(row["successes"], row["runs"]), beyond=paper == NOT_IN_PAPER,
                 ))
         perfect = [r for r in mine if r["runs"] and r["successes"] == r["runs"]]
         fewest = min(perfect, key=lambda r: (r["n_cds"] * r["cd_length"], r["n_cds"]), default=None)
-        if fewest is None:
-            verdict = NOT_REPRODUCED if any(r["runs"] for r in mine) else NOT_MEASURED
+        # Reproduced where a few, short budget balances in every run; partly where one
+        # balances in some runs; a large budget balancing says nothing of the claim.
+        small = [r for r in mine if r["runs"] and r["n_cds"] * r["cd_length"] <= _FEW_STATES]
+        if not any(r["runs"] for r in mine):
+            verdict = NOT_MEASURED
+        elif not small:
+            verdict = NOT_TESTED
+        elif any(r["successes"] == r["runs"] for r in small):
+            verdict = REPRODUCED
         else:
-            few = fewest["n_cds"] * fewest["cd_length"] <= _FEW_STATES
-            verdict = REPRODUCED if few else PARTLY
+            verdict = PARTLY if any(r["successes"] for r in small) else NOT_REPRODUCED
+        best = max(small, key=lambda r: r["successes"] / r["runs"], default=None)
+        best_text = (
+            f"; the best budget of at most {_FEW_STATES} states: {best['n_cds']} x "
+            f"{best['cd_length']} ({best['cd_start']} start), "
+            f"{runs_text(best['successes'], best['runs'])} balance"
+            if best is not None and best is not fewest else ""
+        )
         claims.append(
             Claim(
                 name,
@@ -255,7 +289,7 @@ def _bicycle(rows: Rows) -> list[Claim]:
                     f"{runs_text(fewest['runs'])})"
                     if fewest
                     else "no CD budget of this grid balances in every run"
-                ),
+                ) + best_text,
                 verdict,
             )
         )
@@ -308,17 +342,31 @@ def _maps(rows: Rows) -> list[Claim]:
 # Fig. 4 ---------------------------------------------------------------------------------------
 
 
-def _pool(rows: Rows) -> str:
+def _pool(rows: Rows, cells: bool = True) -> str:
     runs = sum(r["runs"] for r in rows)
     if not runs:
         return "no finished runs"
     successes = sum(r["successes"] for r in rows)
-    times = [r["time_to_up_mean"] for r in rows if r["time_to_up_mean"] is not None]
-    time_text = f"; up after {sum(times) / len(times):.1f} s on average" if times else ""
-    cells = "; ".join(
+    mean_time = _time_up_for_good(rows)
+    time_text = (
+        f"; up for good after {mean_time:.1f} s on average" if mean_time is not None else ""
+    )
+    text = f"{runs_text(successes, runs)} swing up and stay up{time_text}"
+    if not cells:  # a control's C and 1/sigma^2 fit nothing: its U is constant
+        return text
+    listed = "; ".join(
         f"C {r['C']:g}, 1/sigma^2 {r['gamma']:g}: {r['successes']} of {r['runs']}" for r in rows
     )
-    return f"{runs_text(successes, runs)} swing up and stay up{time_text} (cells: {cells})"
+    return f"{text} (cells: {listed})"
+
+
+def _time_up_for_good(rows: Rows) -> float | None:
+    """The mean time up for good over the runs of ``rows`` that stay up (None if none)."""
+    timed = [r for r in rows if r["time_up_for_good_mean"] is not None and r["successes"]]
+    if not timed:
+        return None
+    total = sum(r["time_up_for_good_mean"] * r["successes"] for r in timed)
+    return total / sum(r["successes"] for r in timed)
 
 
 def _pool_verdict(rows: Rows) -> str:
@@ -363,9 +411,9 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
     good = [r for r in grid if r["C"] == 1.0 and 1.7 <= r["gamma"] <= 2.7]
     if good:
         verdict = _pool_verdict(good)
-        times = [r["time_to_up_mean"] for r in good if r["time_to_up_mean"] is not None]
+        mean_time = _time_up_for_good(good)
         # "About 3 s": within a factor 1.5 of it; slower, the swing-up holds but not the time.
-        if verdict == REPRODUCED and times and sum(times) / len(times) > 4.5:
+        if verdict == REPRODUCED and mean_time is not None and mean_time > 4.5:
             verdict = PARTLY
         claims.append(
             Claim(
@@ -422,9 +470,10 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
                 f"{default.tail}; aipol_mj.aipol.config.DEVIATIONS)"
                 + (", with Fig. 4's CD" if cds == "paper" else "")
                 + ": it and its neighbouring cells succeed",
-                "(not in the paper)",
+                NOT_IN_PAPER,
                 _pool(mine) + worst_text,
                 verdict,
+                beyond=True,
             )
         )
     if controls:
@@ -438,9 +487,10 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
             Claim(
                 name,
                 tag + "control: the same planner on a constant U fails (U does the work)",
-                "(not in the paper)",
-                _pool(controls),
+                NOT_IN_PAPER,
+                _pool(controls, cells=False),
                 verdict,
+                beyond=True,
             )
         )
     if len(gammas) > 1:

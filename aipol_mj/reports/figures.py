@@ -195,7 +195,7 @@ def pendulum_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path
 
     panels = sorted({panel(r) for r in rows})
     figure = Figure(layout="constrained", figsize=(12, 4.5 * len(panels)))
-    finite = [r["time_to_up_mean"] for r in rows if r["time_to_up_mean"] is not None]
+    finite = [r["time_first_up_mean"] for r in rows if r["time_first_up_mean"] is not None]
     limits = (0.0, float(max(finite)) if finite else 20.0)
     for k, (cds, units) in enumerate(panels):
         mine = [r for r in rows if panel(r) == (cds, units)]
@@ -206,8 +206,8 @@ def pendulum_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path
         for r in mine:
             index = Cs.index(r["C"]), gammas.index(r["gamma"])
             success[index] = r["success_rate"]
-            if r["time_to_up_mean"] is not None:
-                time_up[index] = r["time_to_up_mean"]
+            if r["time_first_up_mean"] is not None:
+                time_up[index] = r["time_first_up_mean"]
         labels_c = [f"{c:g}" for c in Cs]
         labels_g = [f"{g:g}" for g in gammas]
         left = figure.add_subplot(len(panels), 2, 2 * k + 1)
@@ -219,7 +219,7 @@ def pendulum_figure(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path
         image = _heat_map(
             right, time_up, labels_g, labels_c, "1/sigma^2", "C", "magma_r", limits, "{:.1f}"
         )
-        figure.colorbar(image, ax=right, label="mean time to the up-state (s)")
+        figure.colorbar(image, ax=right, label="mean time first up (s)")
         runs = max(r["runs"] for r in mine)
         reading = f"{units} units, {cds} CDs"
         left.set_title(f"{reading}: success rate ({runs} runs per cell)")

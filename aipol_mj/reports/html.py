@@ -13,7 +13,7 @@ import html
 from pathlib import Path
 
 from aipol_mj.reports.claims import VERDICT_MEANINGS, VERDICTS
-from aipol_mj.reports.results import ReportContent
+from aipol_mj.reports.results import ReportContent, split_claims
 
 _CSS = """
 :root { --ink: #1f2328; --muted: #59636e; --line: #d1d9e0; --paper: #ffffff; --tint: #f6f8fa;
@@ -44,11 +44,12 @@ td.exp { color: var(--muted); white-space: nowrap; font-size: 13px; }
   font-weight: 600; white-space: nowrap; color: #fff; }
 .reproduced { background: var(--good); } .partly { background: var(--part); }
 .not-reproduced { background: var(--bad); } .qualitative { background: var(--qual); }
-.not-measured { background: var(--none); }
-.n.reproduced, .n.partly, .n.not-reproduced, .n.qualitative, .n.not-measured { background: none; }
+.not-measured, .not-tested { background: var(--none); }
+.n.reproduced, .n.partly, .n.not-reproduced, .n.qualitative, .n.not-measured,
+.n.not-tested { background: none; }
 .n.reproduced { color: var(--good); } .n.partly { color: var(--part); }
 .n.not-reproduced { color: var(--bad); } .n.qualitative { color: var(--qual); }
-.n.not-measured { color: var(--none); }
+.n.not-measured, .n.not-tested { color: var(--none); }
 dl.legend { display: grid; grid-template-columns: max-content 1fr; gap: 4px 12px;
   font-size: 13px; color: var(--muted); margin: 12px 0; }
 figure { margin: 0 0 20px; background: var(--paper); border: 1px solid var(--line);
@@ -68,10 +69,28 @@ def _badge(verdict: str) -> str:
     return f'<span class="badge {verdict.replace(" ", "-")}">{html.escape(verdict)}</span>'
 
 
+def _claims_table(claims) -> list[str]:
+    """The rows of a claims table, with a verdict badge per row."""
+    e = html.escape
+    parts = [
+        "<table><thead><tr><th>experiment</th><th>claim</th><th>paper</th>"
+        "<th>measured here</th><th>verdict</th></tr></thead><tbody>"
+    ]
+    for claim in claims:
+        parts.append(
+            f'<tr><td class="exp">{e(claim.experiment)}</td><td>{e(claim.claim)}</td>'
+            f"<td>{e(claim.paper)}</td><td>{e(claim.measured)}</td>"
+            f"<td>{_badge(claim.verdict)}</td></tr>"
+        )
+    parts.append("</tbody></table>")
+    return parts
+
+
 def report_html(content: ReportContent) -> str:
     """The page of ``content``, as text."""
     e = html.escape
-    counts = {v: sum(c.verdict == v for c in content.claims) for v in VERDICTS}
+    paper, beyond = split_claims(content.claims)
+    counts = {v: sum(c.verdict == v for c in paper) for v in VERDICTS}
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -92,16 +111,8 @@ def report_html(content: ReportContent) -> str:
         + "</div>",
         f'<p class="note">{e(content.note)}</p>',
         '<h2 id="claims">The paper\'s claims</h2>',
-        "<table><thead><tr><th>experiment</th><th>claim</th><th>paper</th>"
-        "<th>measured here</th><th>verdict</th></tr></thead><tbody>",
+        *_claims_table(paper),
     ]
-    for claim in content.claims:
-        parts.append(
-            f'<tr><td class="exp">{e(claim.experiment)}</td><td>{e(claim.claim)}</td>'
-            f"<td>{e(claim.paper)}</td><td>{e(claim.measured)}</td>"
-            f"<td>{_badge(claim.verdict)}</td></tr>"
-        )
-    parts.append("</tbody></table>")
     parts.append(
         '<dl class="legend">'
         + "".join(
@@ -109,6 +120,11 @@ def report_html(content: ReportContent) -> str:
         )
         + "</dl>"
     )
+    if beyond:
+        parts.append('<h2 id="beyond">Beyond the paper</h2>')
+        parts.append('<p class="note">This package\'s own claims (its defaults, its controls), '
+                     "which the paper does not make.</p>")
+        parts += _claims_table(beyond)
     if content.figures:
         parts.append('<h2 id="figures">Figures</h2>')
         for name, caption in content.figures:
@@ -119,8 +135,16 @@ def report_html(content: ReportContent) -> str:
     if content.videos:
         parts.append('<h2 id="videos">Videos</h2><div class="videos">')
         for video in content.videos:
+            webm = Path(video).with_suffix(".webm").as_posix()
+            player = (  # H.264 first; the WebM (VP9) for browsers without that codec
+                '<video controls loop muted preload="metadata">'
+                f'<source src="{e(video)}" type="video/mp4">'
+                f'<source src="{e(webm)}" type="video/webm">'
+                if webm in content.webm
+                else f'<video controls loop muted preload="metadata" src="{e(video)}">'
+            )
             parts.append(
-                f'<figure><video controls loop muted preload="metadata" src="{e(video)}">'
+                f"<figure>{player}"
                 f'<a href="{e(video)}">{e(video)}</a></video>'
                 f"<figcaption>{e(Path(video).stem)}: one episode of a model-based AIPoL agent "
                 "(<code>" + e(video) + "</code>)</figcaption></figure>"

@@ -13,7 +13,7 @@ from typing import Any
 from aipol_mj import experiments
 from aipol_mj.experiments.maps import grid_rows
 from aipol_mj.experiments.store import ResultStore, RunRecord
-from aipol_mj.experiments.sweep import Experiment, SweepReport, experiment_records
+from aipol_mj.experiments.sweep import Experiment, SweepReport, experiment_records, last_line
 from aipol_mj.reports import figures
 from aipol_mj.reports.claims import VERDICT_MEANINGS, VERDICTS, Claim
 
@@ -40,14 +40,65 @@ class ReproduceReport:
     sessions: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
+#: The fields of a session of `TIMINGS_FILE`: integer counts, seconds (a number, or None
+#: where unmeasured), and text.
+_SESSION_COUNTS = ("executed", "failed", "workers", "reused", "total")
+_SESSION_SECONDS = ("sweep_wall_s", "sweep_cpu_s", "figures_wall_s", "total_wall_s",
+                    "videos_wall_s", "estimated_cpu_s")
+_SESSION_TEXT = ("started", "backend", "scale")
+
+
 def read_sessions(out: Path) -> list[dict[str, Any]]:
-    """The timings of the earlier invocations on ``out`` ([] if none, or unreadable)."""
+    """The timings of the earlier invocations on ``out`` ([] if there is no file yet).
+
+    Raises:
+      ValueError: one line naming the file and the entry, for a file that is not a JSON list
+        of sessions as `write_sessions` writes them (an entry not an object, a count not an
+        integer, seconds not a number, a session that ran runs without its sweep's wall time).
+    """
     path = out / TIMINGS_FILE
     try:
-        sessions = json.loads(path.read_text())
-    except (OSError, ValueError):
+        text = path.read_text()
+    except FileNotFoundError:
         return []
-    return [s for s in sessions if isinstance(s, dict)] if isinstance(sessions, list) else []
+    except (OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"Cannot read {path}: {error}; move it away to start it anew.") from None
+    try:
+        sessions = json.loads(text)
+    except ValueError as error:
+        raise ValueError(f"{path} is not JSON ({error}); fix it or move it away (it only "
+                         "keeps the timings of earlier invocations).") from None
+    if not isinstance(sessions, list):
+        raise ValueError(f"{path} holds a JSON {type(sessions).__name__}, not a list of "
+                         "sessions; fix it or move it away.")
+    for index, session in enumerate(sessions):
+        problem = _session_problem(session)
+        if problem:
+            raise ValueError(f"{path}: entry {index} {problem}; fix or delete that entry (or "
+                             "move the file away), then rerun.")
+    return sessions
+
+
+def _session_problem(session: Any) -> str | None:
+    """What is wrong with one entry of `TIMINGS_FILE`, or None."""
+    if not isinstance(session, dict):
+        return f"is a JSON {type(session).__name__}, not an object"
+    for key in _SESSION_COUNTS:
+        value = session.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                  or value < 0):
+            return f"has {key} {value!r}, not an integer >= 0"
+    for key in _SESSION_SECONDS:
+        value = session.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not 0 <= value < float("inf")):
+            return f"has {key} {value!r}, not a number of seconds >= 0"
+    for key in _SESSION_TEXT:
+        if session.get(key) is not None and not isinstance(session[key], str):
+            return f"has {key} {session[key]!r}, not a string"
+    if session.get("executed") and session.get("sweep_wall_s") is None:
+        return "ran runs (executed > 0) but has no sweep_wall_s"
+    return None
 
 
 def write_sessions(out: Path, sessions: Sequence[dict[str, Any]]) -> Path:
@@ -157,6 +208,8 @@ class ReportContent:
     timings: list[str]
     failed: list[str]
     warnings: list[str]
+    #: The WebM copies of ``videos`` that exist (relative paths), for browsers without H.264.
+    webm: list[str] = dataclasses.field(default_factory=list)
 
 
 def _sweep_sessions(sessions: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -182,7 +235,7 @@ def report_content(
         ("scale", "quick (reduced)" if quick else "paper"),
         ("runs", f"{done:,} of {total_runs:,} finished, {len(failed)} failed"),
         ("this invocation", f"{_plural(report.sweep.executed, 'run')} executed, "
-                            f"{report.sweep.skipped:,} reused from `{report.database.name}`"),
+                            f"{report.sweep.skipped:,} reused from {report.database.name}"),
         ("backend", backend),
         ("machine", f"{os.cpu_count()} cores, {platform.machine()}"),
     ]
@@ -231,10 +284,14 @@ def report_content(
             if path.suffix == ".png"
         ],
         videos=[path.relative_to(report.out).as_posix() for path in report.videos],
+        webm=[
+            webm.relative_to(report.out).as_posix() for path in report.videos
+            if (webm := path.with_suffix(".webm")).is_file() and webm.stat().st_size > 0
+        ],
         runs=runs,
         timings=timings,
         failed=[
-            f"{r.experiment} seed {r.seed}: {r.error.strip().splitlines()[-1]}" for r in failed[:20]
+            f"{r.experiment} seed {r.seed}: {last_line(r.error)}" for r in failed[:20]
         ],
         warnings=list(report.warnings),
     )
@@ -288,26 +345,54 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
+def split_claims(claims: Sequence[Claim]) -> tuple[list[Claim], list[Claim]]:
+    """The paper's claims, and this package's own (``beyond``), each in its order."""
+    return [c for c in claims if not c.beyond], [c for c in claims if c.beyond]
+
+
+def verdict_summary(claims: Sequence[Claim]) -> str:
+    """'Verdicts: **reproduced** (3): ...; ...' over ``claims``, the verdicts given only."""
+    counts = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
+    if not claims:
+        return "No claims measured."
+    return "Verdicts: " + "; ".join(
+        f"**{verdict}** ({counts[verdict]}): {meaning}"
+        for verdict, meaning in VERDICT_MEANINGS.items()
+        if counts[verdict]
+    ) + "."
+
+
+def _claims_table(claims: Sequence[Claim]) -> list[str]:
+    lines = ["| experiment | claim | paper | measured here | verdict |", "|---|---|---|---|---|"]
+    for claim in claims:
+        lines.append(
+            f"| {claim.experiment} | {_cell(claim.claim)} | {_cell(claim.paper)} | "
+            f"{_cell(claim.measured)} | **{claim.verdict}** |"
+        )
+    return lines
+
+
 def results_markdown(content: ReportContent) -> str:
     """The text of results.md: claims with verdicts, figures, videos, runs and timings."""
     lines = [f"# {content.title}", ""]
     lines.append(". ".join(f"{key.capitalize()}: {value}" for key, value in content.facts) + ".")
     lines += ["", content.note, ""]
-    lines += ["| experiment | claim | paper | measured here | verdict |", "|---|---|---|---|---|"]
-    for claim in content.claims:
-        lines.append(
-            f"| {claim.experiment} | {_cell(claim.claim)} | {_cell(claim.paper)} | "
-            f"{_cell(claim.measured)} | **{claim.verdict}** |"
-        )
-    counts = {v: sum(c.verdict == v for c in content.claims) for v in VERDICTS}
+    paper, beyond = split_claims(content.claims)
+    lines += _claims_table(paper)
+    lines += ["", verdict_summary(paper), ""]
+    if beyond:
+        lines += [
+            "## Beyond the paper",
+            "",
+            "This package's own claims (its defaults, its controls), which the paper does not "
+            "make:",
+            "",
+            *_claims_table(beyond),
+            "",
+            verdict_summary(beyond),
+            "",
+        ]
     lines += [
-        "",
-        "Verdicts: " + "; ".join(
-            f"**{verdict}** ({counts[verdict]}): {meaning}"
-            for verdict, meaning in VERDICT_MEANINGS.items()
-            if counts[verdict]
-        ) + ".",
-        "",
         "## Figures",
         "",
     ]
