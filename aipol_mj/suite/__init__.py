@@ -55,6 +55,7 @@ def load(
     task_kwargs: dict | None = None,
     environment_kwargs: dict | None = None,
     visualize_reward: bool = False,
+    **ready: object,
 ) -> control.Environment:
     """Returns the environment of ``task_name`` in ``domain_name``, as ``dm_control.suite.load``.
 
@@ -69,6 +70,11 @@ def load(
       environment_kwargs: Keyword arguments of ``dm_control.rl.control.Environment``
         (``flat_observation``, ``legacy_step``).
       visualize_reward: Whether to colour the bodies by reward (as dm_control).
+      **ready: For dm_control's tasks, what `dm_control_tasks.AIPoLTask` adds, over the
+        task's recipe: ``target`` (its goal: a mapping of joint name -> qpos, or a callable
+        (physics, random); required for a task without a recipe, e.g.
+        ``load('dm_control/finger', 'turn_easy', target={...})``), ``bounds``,
+        ``symmetries`` and ``features`` (by observation key).
 
     Raises:
       ValueError: for an unknown domain, task or keyword, or a value of the wrong type or
@@ -76,9 +82,14 @@ def load(
     """
     visualize_reward = validate_bool("visualize_reward", visualize_reward)
     if isinstance(domain_name, str) and domain_name.startswith(dm_control_tasks.PREFIX):
-        env = dm_control_tasks.load(domain_name, task_name, task_kwargs, environment_kwargs)
+        env = dm_control_tasks.load(
+            domain_name, task_name, task_kwargs, environment_kwargs, **ready
+        )
         env.task.inner.visualize_reward = visualize_reward
         return env
+    if ready:
+        raise ValueError(f"{sorted(ready)} are for dm_control's tasks ('dm_control/<domain>'); "
+                         f"{domain_name!r} is AIPoL-ready as it is.")
     dm_domains = tuple(dict.fromkeys(domain for domain, _ in DM_CONTROL_TASKS))
     common.validate_choice(
         "domain", domain_name, tuple(TASKS_BY_DOMAIN) + dm_domains + tuple(_REFERENCE)

@@ -40,6 +40,7 @@ import dataclasses
 import importlib
 import inspect
 import itertools
+import logging
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -51,6 +52,7 @@ from aipol_mj.suite.common import flatten_observation
 from aipol_mj.validation import validate_choice
 
 PREFIX = "dm_control/"
+_LOG = logging.getLogger("aipol_mj")
 #: Puts a dm_control physics in a task's good state: ``target(physics, random)``.
 Target = Callable[[object, np.random.RandomState], None]
 _PERTURBATION = 0.01
@@ -74,12 +76,17 @@ class Recipe:
       symmetry: Signs of the flat observation under the task's mirror symmetry (negate the
         sideways entries and the velocities), or None.
       actions: The default action set, rows of the action spec (None: `default_actions`).
+      symmetries: Mirror symmetries by observation key (`AIPoLTask`'s ``symmetries``), over
+        ``symmetry``.
+      features: The observation keys U reads (None: every entry).
     """
 
     target: Target
-    bounds: tuple[tuple[float, ...], tuple[float, ...]]
+    bounds: tuple[tuple[float, ...], tuple[float, ...]] | Mapping[str, tuple] | str
     symmetry: tuple[float, ...] | None = None
-    actions: tuple[tuple[float, ...], ...] | None = None
+    actions: tuple[tuple[float, ...], ...] | str | None = None
+    symmetries: tuple[Mapping[str, object], ...] | None = None
+    features: tuple[str, ...] | None = None
 
 
 # Cart-pole: (cart x, pole cos, pole sin, cart velocity, pole angular velocity).
@@ -116,16 +123,42 @@ RECIPES = {
 TASKS: tuple[tuple[str, str], ...] = tuple((PREFIX + d, t) for d, t in RECIPES)
 
 
-def default_actions(action_spec) -> np.ndarray:
-    """{low, middle, high} per actuator, all combinations: (3 ** n_actuators, n_actuators).
+#: The most rows of the full {low, middle, high} product action set (3 ** 6: 6 actuators).
+MAX_PRODUCT_ACTIONS = 3**6
+#: The kinds of default action sets (``actions=`` of `AIPoLTask` and ``task_kwargs``).
+ACTION_SETS = ("auto", "product", "one_at_a_time")
 
-    The middle is 0 when the range holds it (then it is the neutral, all-zero action).
+
+def default_actions(action_spec, kind: str = "auto") -> np.ndarray:
+    """The default discrete action set of an action spec, (n_actions, n_actuators).
+
+    ``'product'``: {low, middle, high} per actuator, all combinations (3 ** n_actuators rows;
+    refused above `MAX_PRODUCT_ACTIONS`, before any row is built). ``'one_at_a_time'``: the
+    neutral action and each actuator alone at its low and its high, the others in the middle
+    (2 n + 1 rows). ``'auto'`` (default): the product up to `MAX_PRODUCT_ACTIONS` rows (6
+    actuators), one at a time beyond. The middle is 0 when the range holds it (then the
+    all-middle row is the neutral, all-zero action).
     """
+    validate_choice("actions", kind, ACTION_SETS)
     low = np.asarray(action_spec.minimum, dtype=float).ravel()
     high = np.asarray(action_spec.maximum, dtype=float).ravel()
+    n = len(low)
+    if kind == "auto":
+        kind = "product" if 3**n <= MAX_PRODUCT_ACTIONS else "one_at_a_time"
     middle = np.where((low <= 0) & (high >= 0), 0.0, (low + high) / 2)
-    levels = np.stack([low, middle, high], axis=1)
-    return np.array(list(itertools.product(*levels)), dtype=float)
+    if kind == "product":
+        if 3**n > MAX_PRODUCT_ACTIONS:
+            raise ValueError(
+                f"The product action set of {n} actuators has 3**{n} = {3**n:.3g} rows, more "
+                f"than MAX_PRODUCT_ACTIONS = {MAX_PRODUCT_ACTIONS}; use "
+                f"actions='one_at_a_time' ({2 * n + 1} rows) or give the rows."
+            )
+        levels = np.stack([low, middle, high], axis=1)
+        return np.array(list(itertools.product(*levels)), dtype=float)
+    rows = np.tile(middle, (2 * n + 1, 1))
+    rows[1 + 2 * np.arange(n), np.arange(n)] = low
+    rows[2 + 2 * np.arange(n), np.arange(n)] = high
+    return rows
 
 
 def _action_rows(actions, spec) -> np.ndarray:
@@ -146,22 +179,109 @@ def _action_rows(actions, spec) -> np.ndarray:
     return rows
 
 
+#: Bounds given by observation key: key -> (low, high), each a number or one per element.
+KeyedBounds = Mapping[str, tuple]
+#: A mirror symmetry by observation key: key -> sign (a number, or one per element); the
+#: keys left out keep their sign (+1).
+KeyedSigns = Mapping[str, object]
+
+
+def joint_target(qpos: Mapping[str, object], perturbation: float = 0.0) -> Target:
+    """A `Target` that puts each named joint at its ``qpos`` value (a number, or one per
+    coordinate of the joint), at rest (every velocity 0), plus ``perturbation`` times a
+    uniform draw in [-1, 1] per named coordinate. ``AIPoLTask(target={...})`` builds it."""
+    if not isinstance(qpos, Mapping) or not qpos:
+        raise ValueError(f"target must be a callable (physics, random) or a non-empty mapping "
+                         f"of joint name -> qpos value, got {qpos!r}.")
+    values = {str(name): np.asarray(value, dtype=float) for name, value in qpos.items()}
+
+    def target(physics, random: np.random.RandomState) -> None:
+        named = physics.named.data.qpos
+        for name, value in values.items():
+            noise = perturbation * random.uniform(-1.0, 1.0, size=value.shape)
+            named[name] = value + noise
+        physics.data.qvel[:] = 0.0
+
+    target.qpos = values
+    return target
+
+
+def observation_layout(task: base.Task, physics) -> list[tuple[str, int]]:
+    """(key, size) of each entry of the task's observation, in the flat observation's order."""
+    observation = task.get_observation(physics)
+    if not isinstance(observation, Mapping):
+        return [("observation", int(np.size(observation)))]
+    return [(str(key), int(np.size(value))) for key, value in observation.items()]
+
+
+def _slices(layout) -> dict[str, slice]:
+    ends = np.cumsum([size for _, size in layout])
+    return {key: slice(int(end - size), int(end)) for (key, size), end in zip(layout, ends)}
+
+
+def _check_keys(what: str, keys, layout) -> None:
+    valid = [key for key, _ in layout]
+    unknown = [key for key in keys if key not in valid]
+    if unknown:
+        raise ValueError(f"{what} names observation entries {unknown} that the task has not; "
+                         f"valid: {', '.join(map(repr, valid))}.")
+
+
+def _keyed_signs(signs, layout) -> np.ndarray:
+    """A symmetry (by key, or flat signs) as flat signs of the observation, checked."""
+    size = sum(n for _, n in layout)
+    if isinstance(signs, Mapping):
+        _check_keys("symmetries", signs, layout)
+        flat = np.ones(size)
+        for key, part in _slices(layout).items():
+            if key in signs:
+                value = np.asarray(signs[key], dtype=float)
+                if value.ndim and value.shape != (part.stop - part.start,):
+                    raise ValueError(f"symmetries[{key!r}] must be one sign or "
+                                     f"{part.stop - part.start} signs, got shape {value.shape}.")
+                flat[part] = value
+    else:
+        flat = np.asarray(signs, dtype=float)
+    if flat.shape != (size,) or not np.all(np.abs(flat) == 1):
+        raise ValueError(f"symmetry must be {size} signs (+1 or -1), or a mapping of "
+                         f"observation key -> sign (keys: {[k for k, _ in layout]}).")
+    return flat
+
+
 class AIPoLTask(base.Task):
     """A dm_control task, unchanged, with a discrete action set and a ``'target'`` start.
+
+    The observation entries are named by their keys (``observation_layout``): bounds,
+    symmetries and features can be given by key, e.g. for dm_control's reacher
+    ``bounds={"to_target": (-0.3, 0.3)}, features=("to_target", "velocity")``. A task whose
+    goal moves each episode (the reacher's target) lets U see where the goal is by reading
+    goal-relative entries only (``features=("to_target", "velocity")``); with absolute ones
+    the goal's place leaks into U.
 
     Args:
       task: Any dm_control ``base.Task``; its observation, reward, termination and episode
         start are kept as they are.
       physics: The physics the task runs on (for its action spec).
       target: ``target(physics, random)`` puts the physics in the task's good state; the
-        ``'target'`` start calls it after the task's own episode initialisation.
-      actions: (n_actions, action_dim) rows of the action spec (default: `default_actions`).
+        ``'target'`` start calls it after the task's own episode initialisation. A mapping
+        of joint name -> qpos value is `joint_target` of it (those joints there, at rest).
+      actions: (n_actions, action_dim) rows of the action spec, or the name of a default set
+        (`ACTION_SETS`, `default_actions`; default ``'auto'``: every {-1, 0, +1} combination
+        up to 6 actuators, one actuator at a time beyond).
       start: ``'default'`` (the task's own start) or ``'target'``.
       name: (domain, task) names, for agent files and messages.
-      bounds: (low, high) of each flat observation entry, for the agent's feature scaling
-        (``observation_bounds``); None scales by the counter-demonstrations' range.
-      symmetry: Signs of the flat observation under a mirror symmetry of the task
-        (``observation_symmetry``), or None.
+      bounds: The typical range of the observation, for the agent's feature scaling
+        (``observation_bounds``): a mapping of observation key -> (low, high) (numbers, or
+        one per element), the keys left out estimated from random rollouts
+        (`estimated_bounds`); ``'estimate'``: every key estimated; (low, high) of the flat
+        observation; or None: the agent scales by the counter-demonstrations' range.
+      symmetry: Signs of the flat observation under one mirror symmetry (as ``symmetries``
+        with one entry).
+      symmetries: Mirror symmetries of the task, any number (``observation_symmetries``;
+        ``cd_mirror`` adds every CD under each): each a mapping of observation key -> sign
+        (a number, or one per element; keys left out keep +1), or flat signs.
+      features: The observation keys U and Q read (``feature_columns``); None: all of them.
+      n_sub_steps: Physics steps per control step of the rollouts that estimate bounds.
     """
 
     STARTS = ("default", "target")
@@ -170,38 +290,147 @@ class AIPoLTask(base.Task):
         self,
         task: base.Task,
         physics,
-        target: Target,
-        actions: np.ndarray | None = None,
+        target: Target | Mapping[str, object],
+        actions: np.ndarray | str | None = None,
         start: str = "default",
         name: tuple[str, str] | None = None,
-        bounds: tuple[np.ndarray, np.ndarray] | None = None,
-        symmetry: np.ndarray | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | KeyedBounds | str | None = None,
+        symmetry: np.ndarray | KeyedSigns | None = None,
+        *,
+        symmetries: list | tuple | None = None,
+        features: tuple[str, ...] | None = None,
+        n_sub_steps: int = 1,
     ) -> None:
         self.inner = task  # first: the random state below is the inner task's
         super().__init__(random=task.random)
+        if isinstance(target, Mapping):
+            target = joint_target(target)
+        elif not callable(target):
+            raise ValueError(f"target must be a callable (physics, random) or a mapping of "
+                             f"joint name -> qpos value, got {target!r}.")
         self.target = target
         self.start = validate_choice("start", start, self.STARTS)
         self.name = name
         spec = task.action_spec(physics)
-        actions = default_actions(spec) if actions is None else _action_rows(actions, spec)
+        if actions is None or isinstance(actions, str):
+            actions = default_actions(spec, actions or "auto")
+        else:
+            actions = _action_rows(actions, spec)
         if np.any(actions < spec.minimum) or np.any(actions > spec.maximum):
             raise ValueError(
                 f"actions must lie in the action spec's range [{spec.minimum}, {spec.maximum}]."
             )
         actions.setflags(write=False)
         self._actions = actions
-        size = len(flatten_observation(task.get_observation(physics)))
+        self.layout = observation_layout(task, physics)
+        size = sum(n for _, n in self.layout)
+        if symmetry is not None and symmetries is not None:
+            raise ValueError("Give symmetry (one) or symmetries (any number), not both.")
+        declared = [symmetry] if symmetry is not None else list(symmetries or ())
+        self._symmetries = tuple(_keyed_signs(signs, self.layout) for signs in declared)
+        self._symmetry = self._symmetries[0] if self._symmetries else None
+        self._columns = None
+        if features is not None:
+            if isinstance(features, str) or not features:
+                raise ValueError(f"features must be a non-empty sequence of observation keys, "
+                                 f"got {features!r}.")
+            _check_keys("features", features, self.layout)
+            parts = _slices(self.layout)
+            self._columns = np.concatenate(
+                [np.arange(parts[k].start, parts[k].stop) for k, _ in self.layout if k in features]
+            )
+        self.estimated_bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._bounds = None
-        if bounds is not None:
+        if isinstance(bounds, str) or isinstance(bounds, Mapping):
+            self._bounds = self._keyed_bounds(bounds, physics, int(n_sub_steps))
+        elif bounds is not None:
             low, high = (np.asarray(b, dtype=float) for b in bounds)
             if low.shape != (size,) or high.shape != (size,) or not np.all(high > low):
-                raise ValueError(f"bounds must be (low, high) of {size} entries with high > low.")
+                raise ValueError(f"bounds must be (low, high) of {size} entries with high > low, "
+                                 "or a mapping of observation key -> (low, high).")
             self._bounds = (low, high)
-        self._symmetry = None if symmetry is None else np.asarray(symmetry, dtype=float)
-        if self._symmetry is not None and (
-            self._symmetry.shape != (size,) or not np.all(np.abs(self._symmetry) == 1)
-        ):
-            raise ValueError(f"symmetry must be {size} signs (+1 or -1).")
+
+    def _keyed_bounds(self, bounds, physics, n_sub_steps: int):
+        """Flat (low, high) from bounds by key, the keys not given estimated."""
+        if isinstance(bounds, str):
+            validate_choice("bounds", bounds, ("estimate",))
+            bounds = {}
+        _check_keys("bounds", bounds, self.layout)
+        size = sum(n for _, n in self.layout)
+        low, high = np.empty(size), np.empty(size)
+        parts = _slices(self.layout)
+        for key, part in parts.items():
+            if key in bounds:
+                try:
+                    lo, hi = bounds[key]
+                except (TypeError, ValueError):
+                    raise ValueError(f"bounds[{key!r}] must be (low, high).") from None
+                low[part], high[part] = lo, hi
+        missing = [key for key, _ in self.layout if key not in bounds]
+        if missing:
+            lo, hi = estimate_bounds(self, physics, n_sub_steps)
+            for key in missing:
+                low[parts[key]], high[parts[key]] = lo[parts[key]], hi[parts[key]]
+                self.estimated_bounds[key] = (lo[parts[key]].copy(), hi[parts[key]].copy())
+            _LOG.info("%s: observation bounds estimated from random rollouts: %s",
+                      "/".join(self.name) if self.name else type(self.inner).__name__,
+                      "; ".join(f"{key} [{', '.join(f'{a:.3g}..{b:.3g}' for a, b in zip(*v))}]"
+                                for key, v in self.estimated_bounds.items()))
+        if not (np.isfinite(low).all() and np.isfinite(high).all() and np.all(high > low)):
+            raise ValueError("bounds must be finite (low, high) with high > low for every "
+                             "entry.")
+        return low, high
+
+    def bounds_by_key(self) -> dict[str, tuple[np.ndarray, np.ndarray]] | None:
+        """The observation bounds by key, (low, high) arrays (None: scaled by the CDs);
+        `estimated_bounds` holds those that were estimated from random rollouts."""
+        if self._bounds is None:
+            return None
+        return {key: (self._bounds[0][part].copy(), self._bounds[1][part].copy())
+                for key, part in _slices(self.layout).items()}
+
+    @classmethod
+    def from_env(
+        cls,
+        env: control.Environment,
+        target: Target | Mapping[str, object] | None = None,
+        *,
+        actions: np.ndarray | str | None = None,
+        bounds: tuple | KeyedBounds | str | None = "estimate",
+        symmetries: list | tuple | None = None,
+        features: tuple[str, ...] | None = None,
+        start: str = "default",
+        name: tuple[str, str] | None = None,
+    ) -> control.Environment:
+        """dm_control's own ``env`` (e.g. ``dm_control.suite.load('reacher', 'easy')``) made
+        AIPoL-ready in one call: the same physics, task, control timestep, time limit and
+        options (flat observation, legacy step), the task wrapped in `AIPoLTask`.
+
+        Only ``target`` is required; ``bounds`` default to estimates from random rollouts
+        (``env.task.estimated_bounds``). The other arguments are `AIPoLTask`'s.
+        """
+        if isinstance(env.task, AIPoLTask):
+            raise ValueError("This env's task is already an AIPoLTask (AIPoL-ready).")
+        physics = env.physics
+        n_sub_steps = int(round(env.control_timestep() / physics.timestep()))
+        if target is None:
+            joints = [physics.model.id2name(j, "joint") for j in range(physics.model.njnt)]
+            example = ", ".join(f"{j!r}: 0.0" for j in joints if j)
+            raise ValueError(
+                "AIPoLTask.from_env needs the task's goal: target, a mapping of joint name -> "
+                f"qpos value, e.g. AIPoLTask.from_env(env, target={{{example}}}), or a "
+                "callable target(physics, random) that puts the physics in the goal state.")
+        task = cls(env.task, physics, target, actions=actions, start=start, name=name,
+                   bounds=bounds, symmetries=symmetries, features=features,
+                   n_sub_steps=n_sub_steps)
+        ready = control.Environment(
+            physics, task, n_sub_steps=n_sub_steps,
+            flat_observation=getattr(env, "_flat_observation", False),
+            legacy_step=getattr(physics, "legacy_step", True),
+        )
+        # dm_control keeps the limit in steps only; copied as is, never rounded through time.
+        ready._step_limit = env._step_limit
+        return ready
 
     @property
     def actions(self) -> np.ndarray:
@@ -237,8 +466,16 @@ class AIPoLTask(base.Task):
         return self._bounds
 
     def observation_symmetry(self) -> np.ndarray | None:
-        """Signs of the flat observation under the task's mirror symmetry, or None."""
+        """Signs of the flat observation under the task's (first) mirror symmetry, or None."""
         return self._symmetry
+
+    def observation_symmetries(self) -> tuple[np.ndarray, ...]:
+        """Signs of the flat observation under each declared mirror symmetry (maybe none)."""
+        return self._symmetries
+
+    def feature_columns(self) -> np.ndarray | None:
+        """Flat observation indices of the ``features`` keys (None: every entry)."""
+        return self._columns
 
     def failed(self, observations: np.ndarray) -> np.ndarray:
         return np.zeros(np.shape(observations)[:-1], dtype=bool)
@@ -281,20 +518,83 @@ class AIPoLTask(base.Task):
         return self.inner.get_termination(physics)
 
 
+def estimate_bounds(
+    task: AIPoLTask, physics, n_sub_steps: int = 1, episodes: int = 8, steps: int = 100,
+    hold: int = 5, seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the flat observation over random rollouts, widened by a tenth of the
+    range (entries a symmetry negates: centred on 0).
+
+    ``episodes`` episodes on a copy of ``physics`` (the env's own is left as it is), half from
+    the task's own start and half from its target, each ``steps`` control steps of random
+    actions of ``task.actions`` held ``hold`` steps each; the task's generator is put back, so
+    the env's episodes are the same as without the estimate.
+    """
+    sim = physics.copy(share_model=False)
+    inner = task.inner
+    saved = inner._random
+    random = inner._random = np.random.RandomState(seed)
+    rows = []
+    try:
+        for episode in range(episodes):
+            with sim.reset_context():
+                inner.initialize_episode(sim)
+                if episode % 2:
+                    task.target(sim, random)
+            rows.append(flatten_observation(inner.get_observation(sim)))
+            for step in range(steps):
+                if step % hold == 0:
+                    action = task.actions[random.randint(len(task.actions))]
+                inner.before_step(action, sim)
+                try:
+                    sim.step(n_sub_steps)
+                except Exception:  # a diverged rollout ends early (dm_control's PhysicsError)
+                    break
+                inner.after_step(sim)
+                rows.append(flatten_observation(inner.get_observation(sim)))
+    finally:
+        inner._random = saved
+    rows = np.array(rows)
+    low, high = rows.min(axis=0), rows.max(axis=0)
+    margin = np.where(high - low > 1e-6, 0.1 * (high - low), 0.5)
+    low, high = low - margin, high + margin
+    for signs in getattr(task, "_symmetries", ()):
+        widest = np.maximum(np.abs(low), np.abs(high))
+        low = np.where(signs < 0, -widest, low)
+        high = np.where(signs < 0, widest, high)
+    return low, high
+
+
+def _stock_tasks() -> tuple[str, ...]:
+    from dm_control import suite as dm_suite
+
+    return tuple(f"{d}/{t}" for d, t in dm_suite.ALL_TASKS)
+
+
 def load(
     domain_name: str,
     task_name: str,
     task_kwargs: dict | None = None,
     environment_kwargs: dict | None = None,
+    **ready: object,
 ) -> control.Environment:
     """dm_control's ``domain_name`` ('dm_control/<domain>') task as an AIPoL-ready env.
 
     ``task_kwargs`` go to dm_control's task factory (``random``, ``time_limit``), except
-    ``start`` ('default' or 'target') and ``actions`` (rows of the action spec), which
-    `AIPoLTask` takes. The physics and the task are dm_control's own.
+    ``start`` ('default' or 'target') and ``actions`` (rows of the action spec, or a name of
+    `ACTION_SETS`), which `AIPoLTask` takes. The physics, the task, its control timestep and
+    time limit are dm_control's own. Any task of dm_control's suite loads: those of `RECIPES`
+    as they are, any other once given its goal (``target=``); ``ready`` holds `AIPoLTask`'s
+    ``target``, ``bounds``, ``symmetries`` and ``features``, over the recipe's.
     """
     domain = domain_name[len(PREFIX) :]
-    validate_choice("dm_control task", f"{domain}/{task_name}", [f"{d}/{t}" for d, t in RECIPES])
+    key = (domain, task_name)
+    unknown = sorted(set(ready) - {"target", "bounds", "symmetries", "features"})
+    if unknown:
+        raise ValueError(f"Unknown arguments {unknown} for {domain_name}/{task_name}; valid: "
+                         "'target', 'bounds', 'symmetries', 'features'.")
+    if key not in RECIPES:
+        validate_choice("dm_control task", f"{domain}/{task_name}", _stock_tasks())
     task_kwargs = dict(task_kwargs or {})
     start = task_kwargs.pop("start", "default")
     actions = task_kwargs.pop("actions", None)
@@ -306,23 +606,40 @@ def load(
         raise ValueError(
             f"Unknown task_kwargs {unknown} for {domain_name}/{task_name}; valid: {valid}."
         )
-    time_limit = task_kwargs.pop(
-        "time_limit", inspect.signature(factory).parameters["time_limit"].default
-    )
+    own_limit = inspect.signature(factory).parameters.get("time_limit")
+    time_limit = task_kwargs.pop("time_limit", None if own_limit is None else own_limit.default)
     if "random" in task_kwargs:
         task_kwargs["random"] = common.validate_random(task_kwargs["random"])
     environment_kwargs = common.check_environment_kwargs(environment_kwargs)
     original = factory(**task_kwargs, environment_kwargs=environment_kwargs)
-    recipe = RECIPES[(domain, task_name)]
+    if (key not in RECIPES and ready.get("target") is None):
+        physics = original.physics
+        joints = [physics.model.id2name(j, "joint") for j in range(physics.model.njnt)]
+        example = ", ".join(f"{j!r}: 0.0" for j in joints if j)
+        raise ValueError(
+            f"dm_control's {domain}/{task_name} has no recipe here, so AIPoL needs its goal "
+            f"state: aipol_mj.suite.load({domain_name!r}, {task_name!r}, target={{{example}}}) "
+            "(joint name -> qpos value, at rest; here every joint at 0) or "
+            "target=lambda physics, random: ... (sets physics.data); recipes: "
+            f"{', '.join(f'{d}/{t}' for d, t in RECIPES)}."
+        )
+    if time_limit is None:  # a factory without the argument: the env's own limit
+        time_limit = original._step_limit * original.control_timestep()
+    recipe = RECIPES.get(key)
+    parts = {} if recipe is None else dict(
+        target=recipe.target, bounds=recipe.bounds, features=recipe.features,
+        symmetries=None if recipe.symmetry is None else [recipe.symmetry],
+    )
+    if recipe is not None and recipe.symmetries is not None:
+        parts["symmetries"] = recipe.symmetries
+    parts.update({name: value for name, value in ready.items() if value is not None})
+    parts.setdefault("bounds", "estimate")
+    if actions is None and recipe is not None:
+        actions = recipe.actions
+    n_sub_steps = int(round(original.control_timestep() / original.physics.timestep()))
     task = AIPoLTask(
-        original.task,
-        original.physics,
-        recipe.target,
-        actions=actions if actions is not None else recipe.actions,
-        start=start,
-        name=(domain_name, task_name),
-        bounds=recipe.bounds,
-        symmetry=recipe.symmetry,
+        original.task, original.physics, actions=actions, start=start,
+        name=(domain_name, task_name), n_sub_steps=n_sub_steps, **parts,
     )
     return common.make_environment(
         original.physics, task, time_limit, original.control_timestep(), environment_kwargs
