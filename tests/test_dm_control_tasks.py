@@ -31,7 +31,7 @@ def test_physics_observations_and_reward_are_dm_controls_own(name, task):
     steps = 1
     while not ours.step(ours.task.actions[0]).last():
         steps += 1
-    assert steps + 200 == round(10 / ours.control_timestep()) or name.endswith("pendulum")
+    assert steps + 200 == round(theirs._step_limit)  # dm_control's own time limit
 
 
 @pytest.mark.parametrize("name, task", suite.DM_CONTROL_TASKS, ids=_IDS)

@@ -48,7 +48,9 @@ from aipol_mj.aipol.counterdemo import (
     cd_ranks,
     cds_from_arrays,
     cds_to_arrays,
+    check_spread,
     counter_demonstrations,
+    observation_symmetries,
     observation_symmetry,
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
@@ -69,6 +71,7 @@ from aipol_mj.ranking import MeanScorer, Ranker, Scorer, ranker_class
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 from aipol_mj.suite.environment import flat_observation, task_actions
+from aipol_mj.validation import validate_choice
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
 _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
@@ -86,6 +89,11 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
+    near = config.near_goal_config()
+    if config.cd_mirror or (config.model_free and config.q_mirror) or (
+        near is not None and near.cd_mirror
+    ):
+        observation_symmetries(env.task)  # before the CDs: a ValueError naming the fix
     needed = config.memory_estimate(
         len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task)
     )
@@ -103,6 +111,18 @@ def _memory_limit() -> int:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not POSIX: assume 64 GiB
         return 64 << 30
+
+
+class RandomTies:
+    """``value`` plus a uniform jitter in [0, 1e-9): tied scores ordered at random."""
+
+    def __init__(self, value, seed: int = 0) -> None:
+        self.value = value
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        scores = np.asarray(self.value(rows), dtype=float)
+        return scores + 1e-9 * self.rng.random(scores.shape)
 
 
 class AIPoL:
@@ -226,6 +246,7 @@ class AIPoL:
             len(members) - 1)]
         self.u_members_, scales = [], []
         for demonstrations, seed in zip(members, seeds, strict=True):
+            check_spread(demonstrations, self.features_)
             ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
             rows = self._mapped("u", self.features_(np.concatenate(demonstrations)))
             ranker = self._ranker("u", seed).fit(rows, ranks, groups)
@@ -240,12 +261,12 @@ class AIPoL:
         ``cd_mirror`` (the task's state symmetry)."""
         cfg = self.config
         observations = [cd.observations for cd in self.counter_demonstrations_]
-        signs = observation_symmetry(env.task) if cfg.cd_mirror else None
+        mirrors = observation_symmetries(env.task) if cfg.cd_mirror else ()
         members = []
         for first in range(0, len(observations), cfg.n_cds):
             demonstrations = observations[first:first + cfg.n_cds]
-            if signs is not None:
-                demonstrations = demonstrations + [cd * signs for cd in demonstrations]
+            demonstrations = demonstrations + [cd * signs for signs in mirrors
+                                               for cd in demonstrations]
             members.append(demonstrations)
         return members
 
@@ -313,9 +334,13 @@ class AIPoL:
             )
         if self.config.model_free:
             self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
+        self._build_near_region()
+
+    def _build_near_region(self) -> None:
+        """Where the near-goal agent acts: its U (the fitted one, or the one of
+        `set_pseudo_value`) at least that of its CDs ``near_goal_steps`` from the goal."""
         near = getattr(self, "near_goal_", None)
         if near is not None:
-            # The fitted U of the near-goal agent decides where it acts, whatever U it plans on.
             fitted, features = near._u_scorer, near.features_
 
             def value(observations):
@@ -356,18 +381,29 @@ class AIPoL:
                 self._switch = NearGoalSwitch(self._planner, near._planner, region)
         return self
 
-    def set_pseudo_value(self, value) -> AIPoL:
-        """Plans with ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U.
+    def set_pseudo_value(self, value, ties: str = "neutral", seed: int = 0) -> AIPoL:
+        """Plans with ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U,
+        everywhere the agent reads U: its planner, the near-goal agent's planner and the
+        near-goal agent's hand-over region.
 
         For control experiments: a constant ``value`` leaves pi_U only the failure ranking of
         its look-ahead, so comparing with it shows what the learned U itself contributes.
+        ``ties`` says where the planner's ties go: ``'neutral'`` (the planners' own rule:
+        the neutral action, the greedy planner's tied first actions and the sampling
+        planner's first plan), or ``'random'``: ``value`` plus a jitter below 1e-9 drawn by
+        a generator seeded with ``seed``, so that tied scores are ordered at random (the
+        constant-U control reported both ways).
         """
         self._check_fitted()
         if self.config.model_free:
             raise ValueError("A model-free agent acts by Q; set_pseudo_value is for pi_U.")
+        validate_choice("ties", ties, ("neutral", "random"))
+        if ties == "random":
+            value = RandomTies(value, seed)
         self._u_scorer = value
         if getattr(self, "near_goal_", None) is not None:
             self.near_goal_.set_pseudo_value(value)
+            self._build_near_region()
         if self._env is not None:
             self.bind(self._env)
         return self

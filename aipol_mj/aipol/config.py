@@ -408,6 +408,9 @@ class AIPoLConfig:
             noise = self.noise_samples * noise_horizon(self) * noise_dim
             # The draws, then a copy per branch (|A|^lookahead sequences) in the planner.
             rows += noise * (1 + n_actions**self.lookahead)
+            if self.planner == "greedy":  # the branches' action sequences and final rows
+                branches = n_actions**self.lookahead * max(1, self.noise_samples)
+                rows += branches * (obs_dim + self.lookahead * self.hold + self.tail)
         return 8 * rows
 
     def _check_used(self) -> None:

@@ -156,6 +156,32 @@ def counter_demonstrations(
     return [run_controller(env, start, choose, int(length)) for _ in range(int(n))]
 
 
+def observation_symmetries(task) -> tuple[np.ndarray, ...]:
+    """Every state symmetry the task declares, as signs (`observation_symmetry`); a
+    ValueError for a task without one."""
+    signs = protocol.observation_symmetries(task)
+    if not signs:
+        observation_symmetry(task)  # raises, naming the fix
+    for each in signs:
+        if each.ndim != 1 or not np.all(np.abs(each) == 1.0):
+            raise ValueError(f"observation_symmetries() must give vectors of +-1, got {each}.")
+    return signs
+
+
+def check_spread(observations: Sequence[np.ndarray], features, tol: float = 1e-9) -> None:
+    """A ValueError when no CD moves: every CD's feature rows are the same (spread 0), so
+    that Eq. 3 ranks nothing and any ranker would fit a constant U."""
+    spreads = [float(np.ptp(features(cd), axis=0).max()) if len(cd) > 1 else 0.0
+               for cd in observations]
+    if spreads and max(spreads) <= tol:
+        raise ValueError(
+            f"The {len(spreads)} counter-demonstrations never leave the target (their "
+            "features' spread is 0): the goal is stable under the CD controller, so U would "
+            "be constant. Use cd_controller='random', or a target that leaves the goal (a "
+            "perturbed target, e.g. joint_target(..., perturbation=0.01))."
+        )
+
+
 def cd_ranks(
     cds: Sequence[CounterDemonstration | np.ndarray], ranking: str = "within"
 ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -185,7 +211,8 @@ def observation_symmetry(task) -> np.ndarray:
     if signs is None:
         raise ValueError(
             f"Task {type(task).__name__} declares no state symmetry "
-            "(task.observation_symmetry()); cd_mirror needs one."
+            "(task.observation_symmetry()); cd_mirror needs one: set cd_mirror=False, or "
+            "declare one, e.g. AIPoLTask(..., symmetries=[{'velocity': -1, ...}])."
         )
     signs = np.asarray(signs, dtype=float)
     if signs.ndim != 1 or not np.all(np.abs(signs) == 1.0):

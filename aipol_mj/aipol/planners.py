@@ -32,7 +32,7 @@ def _greedy(problem: PlanningProblem) -> ValueGreedyPolicy:
         # A tail needs the neutral action: neutral_action names the problem if there is none.
         hold=p["hold"], tail=p["tail"],
         tail_action=neutral_action(problem.actions) if p["tail"] else None,
-        tail_top=p["tail_top"],
+        tail_top=p["tail_top"], neutral=problem.neutral,
     )
 
 

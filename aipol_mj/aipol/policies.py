@@ -1,8 +1,10 @@
 """Greedy policies of AIPoL: pi_U through the known transition model, pi_Q without it.
 
 Both score every candidate in one vectorised call to the ranking function (one
-``decision_function`` call per decision) and break ties towards the lowest action index, so
-a policy is a deterministic function of the state.
+``decision_function`` call per decision) and break ties deterministically, so a policy is a
+function of the state: pi_U towards the neutral action (as the sampling planner, so that on
+a constant U the greedy control holds still rather than pushing every actuator to -1), then
+the lowest action index; pi_Q towards the lowest action index.
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ class ValueGreedyPolicy:
       tail: T >= 0 control steps of ``tail_action`` after the look-ahead.
       tail_action: The action index of the tail (required when T > 0).
       tail_top: m >= 0 continuations per first action that get the tail (0: all of them).
+      neutral: The action index tied first actions go to (default: the all-zero row of the
+        task's actions, if any; else the lowest tied index).
     """
 
     def __init__(
@@ -99,6 +103,7 @@ class ValueGreedyPolicy:
         tail: int = 0,
         tail_action: int | None = None,
         tail_top: int = 0,
+        neutral: int | None = None,
     ) -> None:
         for name, number, low, unit in (
             ("hold", hold, 1, "control steps per action"),
@@ -115,6 +120,11 @@ class ValueGreedyPolicy:
         self.hold = int(hold)
         self.tail = int(tail)
         self.n_actions = model.n_actions
+        task = getattr(model, "task", None)
+        if neutral is None and task is not None:
+            zero = np.flatnonzero(np.all(np.asarray(task.actions) == 0.0, axis=1))
+            neutral = int(zero[0]) if zero.size else None
+        self.neutral = neutral
         if self.tail and (
             tail_action is None or not 0 <= int(tail_action) < self.n_actions
         ):
@@ -202,8 +212,13 @@ class ValueGreedyPolicy:
         return scores.reshape(self.n_actions, -1).max(axis=1)
 
     def __call__(self, state: np.ndarray) -> int:
-        """The action index pi_U(state) for a ``TransitionModel.get_state()`` vector."""
-        return int(np.argmax(self.action_scores(state)))
+        """The action index pi_U(state) for a ``TransitionModel.get_state()`` vector; tied
+        best actions go to the neutral one, else to the lowest index."""
+        scores = self.action_scores(state)
+        best = scores == scores.max()
+        if self.neutral is not None and best[self.neutral]:
+            return self.neutral
+        return int(np.argmax(best))
 
 
 class QGreedyPolicy:

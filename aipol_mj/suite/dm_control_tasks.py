@@ -31,7 +31,15 @@ cartpole/*_sparse      as the dense variant (balance_sparse, swingup_sparse)
 pendulum/swingup       pole upright, at rest
 acrobot/swingup        both links upright (tip at the target above), at rest
 acrobot/*_sparse       as acrobot/swingup (swingup_sparse)
+point_mass/easy        the mass on the target, at rest; mirrored in x, y and both
+reacher/easy, /hard    the fingertip on the episode's target (inverse kinematics), at
+                       rest; U reads ``to_target`` and ``velocity`` only
+ball_in_cup/catch      the cup at rest, the ball resting in it; mirrored in x
 =====================  ===========================================================
+
+Any other task of dm_control's suite loads once given its goal:
+``load('dm_control/<domain>', task, target={joint: qpos, ...})``, or wrap dm_control's own env
+with ``AIPoLTask.from_env(env, target=...)``.
 """
 
 from __future__ import annotations
@@ -120,6 +128,70 @@ RECIPES = {
        for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
                             ("acrobot", "swingup"))},
 }
+
+
+def _point_mass_at_target(physics, random: np.random.RandomState) -> None:
+    """The mass on the target (the arena's centre), at rest, nudged by up to 0.01 m."""
+    physics.data.qpos[:] = _PERTURBATION * random.uniform(-1.0, 1.0, size=2)
+    physics.data.qvel[:] = 0.0
+
+
+def reacher_on_target(physics, random: np.random.RandomState) -> None:
+    """The fingertip on this episode's target (two-link inverse kinematics, the elbow on a
+    random side when the wrist's range allows both), at rest."""
+    model = physics.named.model
+    upper = float(np.linalg.norm(model.body_pos["hand"][:2]))
+    lower = float(np.linalg.norm(model.body_pos["finger"][:2]))
+    x, y = model.geom_pos["target"][:2] - model.body_pos["arm"][:2]
+    reach = np.clip(np.hypot(x, y), abs(upper - lower) + 1e-6, upper + lower - 1e-6)
+    cos_wrist = (reach**2 - upper**2 - lower**2) / (2 * upper * lower)
+    wrist = np.arccos(np.clip(cos_wrist, -1.0, 1.0))
+    limit = np.deg2rad(160.0) if not model.jnt_limited["wrist"] else model.jnt_range["wrist"][1]
+    wrist = min(wrist, float(limit)) * (1 if random.uniform() < 0.5 else -1)
+    shoulder = np.arctan2(y, x) - np.arctan2(lower * np.sin(wrist), upper + lower * np.cos(wrist))
+    physics.named.data.qpos["shoulder"] = shoulder
+    physics.named.data.qpos["wrist"] = wrist
+    physics.data.qvel[:] = 0.0
+
+
+def _ball_in_cup_at_rest(physics, random: np.random.RandomState) -> None:
+    """The cup at its springs' rest, nudged by up to 0.01 m; the ball on the cup's bottom
+    (in its target box), at rest."""
+    cup = _PERTURBATION * random.uniform(-1.0, 1.0, size=2)
+    # The ball's joints are world slides from (0, 0.2), the cup's bottom inside is at 0.508.
+    physics.named.data.qpos[["cup_x", "cup_z", "ball_x", "ball_z"]] = [
+        cup[0], cup[1], cup[0], cup[1] + 0.335]
+    physics.data.qvel[:] = 0.0
+
+
+_FLIP_X = {"position": (-1.0, 1.0), "velocity": (-1.0, 1.0)}
+_FLIP_Y = {"position": (1.0, -1.0), "velocity": (1.0, -1.0)}
+_CUP_FLIP = {"position": (-1.0, 1.0, -1.0, 1.0), "velocity": (-1.0, 1.0, -1.0, 1.0)}
+_REACHER = Recipe(
+    reacher_on_target,
+    # U reads the goal-relative entries only: where the target sits each episode is not in U.
+    bounds={"position": (-np.pi, np.pi), "to_target": (-0.45, 0.45), "velocity": (-20.0, 20.0)},
+    features=("to_target", "velocity"),
+)
+#: Goal tasks of dm_control (issue 27): a goal state, bounds by observation key.
+GOAL_RECIPES: Mapping[tuple[str, str], Recipe] = {
+    # (position x, y; velocity x, y); mirrored in x, in y, and in both.
+    ("point_mass", "easy"): Recipe(
+        _point_mass_at_target,
+        bounds={"position": (-0.3, 0.3), "velocity": (-1.0, 1.0)},
+        symmetries=(_FLIP_X, _FLIP_Y, {"position": -1.0, "velocity": -1.0}),
+    ),
+    ("reacher", "easy"): _REACHER,
+    ("reacher", "hard"): _REACHER,
+    # (cup x, z, ball x, z; their velocities); mirrored in x.
+    ("ball_in_cup", "catch"): Recipe(
+        _ball_in_cup_at_rest,
+        bounds={"position": ((-0.4, -0.4, -0.5, -0.1), (0.4, 0.4, 0.5, 0.8)),
+                "velocity": (-5.0, 5.0)},
+        symmetries=(_CUP_FLIP,),
+    ),
+}
+RECIPES = {**RECIPES, **GOAL_RECIPES}
 TASKS: tuple[tuple[str, str], ...] = tuple((PREFIX + d, t) for d, t in RECIPES)
 
 
@@ -612,7 +684,7 @@ def load(
         task_kwargs["random"] = common.validate_random(task_kwargs["random"])
     environment_kwargs = common.check_environment_kwargs(environment_kwargs)
     original = factory(**task_kwargs, environment_kwargs=environment_kwargs)
-    if (key not in RECIPES and ready.get("target") is None):
+    if key not in RECIPES and ready.get("target") is None:
         physics = original.physics
         joints = [physics.model.id2name(j, "joint") for j in range(physics.model.njnt)]
         example = ", ".join(f"{j!r}: 0.0" for j in joints if j)

@@ -47,6 +47,8 @@ OPTIONAL = {
     "sample_noise": "needed only with noise_dim > 0: (*size, noise_dim) draws of the noise",
     "observation_bounds": "None: the features are scaled by the CDs' range",
     "observation_symmetry": "None: no state symmetry (cd_mirror needs one)",
+    "observation_symmetries": "the one of observation_symmetry, if any: every mirror cd_mirror "
+                              "adds each CD under",
     "feature_columns": "every flat observation entry is a feature",
     "angle_columns": "no (cos, sin) angle pairs",
     "sensor_observation": "observations read back through get_observation",
@@ -101,6 +103,16 @@ def observation_bounds(task: Any) -> tuple[np.ndarray, np.ndarray] | None:
 def observation_symmetry(task: Any) -> np.ndarray | None:
     """Signs of the flat observation under the task's state symmetry, or None."""
     return _optional(task, "observation_symmetry")
+
+
+def observation_symmetries(task: Any) -> tuple[np.ndarray, ...]:
+    """Signs of the flat observation under each of the task's state symmetries (maybe none):
+    ``observation_symmetries()``, else the one ``observation_symmetry()``."""
+    many = _optional(task, "observation_symmetries")
+    if many is not None:
+        return tuple(np.asarray(signs, dtype=float) for signs in many)
+    one = observation_symmetry(task)
+    return () if one is None else (np.asarray(one, dtype=float),)
 
 
 def feature_columns(task: Any, size: int) -> np.ndarray:
