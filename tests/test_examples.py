@@ -28,3 +28,15 @@ def test_the_users_own_mjcf_task_swings_up_beyond_its_control(capsys):
 def test_the_readme_links_the_example():
     readme = (EXAMPLES.parent / "README.md").read_text()
     assert "examples/my_mjcf_task.py" in readme
+
+
+def test_a_stock_dm_control_task_is_trained_without_a_subclass(capsys):
+    example = _load("stock_task")
+    lines = Path(EXAMPLES / "stock_task.py").read_text().splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("import "))
+    last = next(i for i, line in enumerate(lines) if "return returns" in line)
+    assert last - first + 1 <= 25 and "class " not in "\n".join(lines[first:last])
+    returns = example.main(["--steps", "100", "--seed", "0"])
+    out = capsys.readouterr().out
+    assert "bounds estimated" in out and "control (constant U)" in out
+    assert set(returns) == {"aipol", "control"}

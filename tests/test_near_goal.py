@@ -123,11 +123,11 @@ def test_bad_near_goal_configs_are_refused_by_name(values, words):
         AIPoLConfig(**values)
 
 
-def test_the_constant_u_control_replaces_both_agents_u_but_not_where_the_near_one_acts(fitted):
+def test_the_constant_u_control_can_keep_where_the_near_one_acts(fitted):
     agent = AIPoL(fitted[1].config).fit(_env(), seed=3)
     goal = agent.near_goal_.counter_demonstrations_[0].observations[0]
     threshold = agent._near_threshold
-    agent.set_pseudo_value(lambda rows: np.zeros(len(rows)))
+    agent.set_pseudo_value(lambda rows: np.zeros(len(rows)), keep_region=True)
     assert agent._near_threshold == threshold and agent._switch.is_near(goal)
     assert np.all(agent.near_goal_.pseudo_value(goal[None]) == 0.0)
 

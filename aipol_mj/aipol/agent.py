@@ -381,7 +381,9 @@ class AIPoL:
                 self._switch = NearGoalSwitch(self._planner, near._planner, region)
         return self
 
-    def set_pseudo_value(self, value, ties: str = "neutral", seed: int = 0) -> AIPoL:
+    def set_pseudo_value(
+        self, value, ties: str = "neutral", seed: int = 0, keep_region: bool = False
+    ) -> AIPoL:
         """Plans with ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U,
         everywhere the agent reads U: its planner, the near-goal agent's planner and the
         near-goal agent's hand-over region.
@@ -392,7 +394,8 @@ class AIPoL:
         the neutral action, the greedy planner's tied first actions and the sampling
         planner's first plan), or ``'random'``: ``value`` plus a jitter below 1e-9 drawn by
         a generator seeded with ``seed``, so that tied scores are ordered at random (the
-        constant-U control reported both ways).
+        constant-U control reported both ways). ``keep_region=True`` leaves the hand-over
+        where the fitted U puts it (the near-goal agent acts where it did, on ``value``).
         """
         self._check_fitted()
         if self.config.model_free:
@@ -403,7 +406,8 @@ class AIPoL:
         self._u_scorer = value
         if getattr(self, "near_goal_", None) is not None:
             self.near_goal_.set_pseudo_value(value)
-            self._build_near_region()
+            if not keep_region:
+                self._build_near_region()
         if self._env is not None:
             self.bind(self._env)
         return self

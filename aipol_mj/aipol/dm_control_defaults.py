@@ -63,3 +63,17 @@ DM_CONTROL_DEFAULTS.update(
      for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
                           ("acrobot", "swingup"))}
 )
+
+# Goal tasks (issue 27): their goal is stable under the neutral action (the CDs would never
+# leave it), so the CDs are random-controller ones from the goal; the sampling planner.
+# First configs from a quick check on seed 0 (300 steps), not screened further.
+_GOAL = dict(n_cds=10, cd_length=200, cd_start="target", cd_controller="random", u_C=1.0,
+             planner="sampling")
+DM_CONTROL_DEFAULTS.update({
+    # A quadratic U, each CD mirrored in x, y and both.
+    ("point_mass", "easy"): dict(_GOAL, u_features="quadratic", cd_mirror=True),
+    # A Gaussian U on (to_target, velocity): where the target sits is not in U.
+    ("reacher", "easy"): dict(_GOAL, u_gamma=5.0),
+    ("reacher", "hard"): dict(_GOAL, u_gamma=5.0),
+    ("ball_in_cup", "catch"): dict(_GOAL, u_features="quadratic"),
+})
