@@ -8,7 +8,7 @@ episode does not leak into U. No subclass::
     python examples/stock_task.py --steps 1000 --seed 0
 """
 
-import argparse
+import argparse  # noqa: I001  (aipol_mj before dm_control, and 25 lines)
 import aipol_mj  # noqa: F401  (first: off-screen rendering before dm_control loads)
 from dm_control import suite as dm_suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig

@@ -44,6 +44,14 @@ def test_a_stock_env_without_a_target_is_told_the_exact_call():
         AIPoLTask.from_env(dm_suite.load("reacher", "easy"))
 
 
+def test_a_joint_target_puts_the_named_joints_there_at_rest():
+    env = suite.load("dm_control/finger", "spin", task_kwargs={"random": 0, "start": "target"},
+                     target=joint_target({"hinge": 0.5}, perturbation=0.01))
+    env.reset()
+    assert abs(env.physics.named.data.qpos["hinge"] - 0.5) <= 0.01
+    assert not env.physics.data.qvel.any()
+
+
 def test_any_stock_task_loads_given_its_target_and_without_one_is_told_how():
     with pytest.raises(ValueError, match=r"suite.load\('dm_control/finger', 'spin', target=\{"):
         suite.load("dm_control/finger", "spin")

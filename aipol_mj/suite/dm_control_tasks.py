@@ -288,7 +288,8 @@ def observation_layout(task: base.Task, physics) -> list[tuple[str, int]]:
 
 def _slices(layout) -> dict[str, slice]:
     ends = np.cumsum([size for _, size in layout])
-    return {key: slice(int(end - size), int(end)) for (key, size), end in zip(layout, ends)}
+    return {key: slice(int(end - size), int(end))
+            for (key, size), end in zip(layout, ends, strict=True)}
 
 
 def _check_keys(what: str, keys, layout) -> None:
@@ -444,10 +445,11 @@ class AIPoLTask(base.Task):
             for key in missing:
                 low[parts[key]], high[parts[key]] = lo[parts[key]], hi[parts[key]]
                 self.estimated_bounds[key] = (lo[parts[key]].copy(), hi[parts[key]].copy())
+            ranges = {key: ", ".join(f"{a:.3g}..{b:.3g}" for a, b in zip(*v, strict=True))
+                      for key, v in self.estimated_bounds.items()}
             _LOG.info("%s: observation bounds estimated from random rollouts: %s",
                       "/".join(self.name) if self.name else type(self.inner).__name__,
-                      "; ".join(f"{key} [{', '.join(f'{a:.3g}..{b:.3g}' for a, b in zip(*v))}]"
-                                for key, v in self.estimated_bounds.items()))
+                      "; ".join(f"{key} [{text}]" for key, text in ranges.items()))
         if not (np.isfinite(low).all() and np.isfinite(high).all() and np.all(high > low)):
             raise ValueError("bounds must be finite (low, high) with high > low for every "
                              "entry.")
