@@ -66,7 +66,11 @@ DM_CONTROL_DEFAULTS.update(
 
 # Goal tasks (issue 27): their goal is stable under the neutral action (the CDs would never
 # leave it), so the CDs are random-controller ones from the goal; the sampling planner.
-# First configs from a quick check on seed 0 (300 steps), not screened further.
+# First configs from a quick check on seed 0 (300 steps), not screened further. Returns on
+# seeds 0, 1, 2 (1,000 steps; the same planner on a constant U, ties to the neutral action /
+# at random, beside): point_mass/easy 802, 774, 641 (0, 0, 0 / 0, 0, 0); reacher/easy 187,
+# 197, 4 (0, 0, 1000 / 17, 33, 6); reacher/hard 15, 40, 0 (0, 0, 0 / 0, 7, 0);
+# ball_in_cup/catch 50, 32, 0 (995, 0, 0 / 0, 0, 0): a first config, not yet a recipe.
 _GOAL = dict(n_cds=10, cd_length=200, cd_start="target", cd_controller="random", u_C=1.0,
              planner="sampling")
 DM_CONTROL_DEFAULTS.update({
