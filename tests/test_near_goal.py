@@ -141,6 +141,8 @@ def test_the_constant_u_control_replaces_every_u_the_agent_reads_where_the_near_
     agent.set_pseudo_value(None)  # back to the fitted U, everywhere
     assert agent._near_threshold == threshold and not agent._switch.is_near(hanging)
     assert agent.pseudo_value(goal) == fitted[1].pseudo_value(goal)
+    agent.set_pseudo_value(lambda rows: np.zeros(len(rows)), keep_region=True)
+    assert agent._near_threshold == threshold and not agent._switch.is_near(hanging)
 
 
 def test_the_sampling_planner_aims_at_the_near_goal_region_when_asked():

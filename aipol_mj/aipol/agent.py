@@ -48,7 +48,9 @@ from aipol_mj.aipol.counterdemo import (
     cd_ranks,
     cds_from_arrays,
     cds_to_arrays,
+    check_spread,
     counter_demonstrations,
+    observation_symmetries,
     observation_symmetry,
 )
 from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
@@ -74,6 +76,7 @@ from aipol_mj.suite.environment import (
     n_sub_steps,
     task_actions,
 )
+from aipol_mj.validation import validate_choice
 
 #: Fitted arrays saved as they are: file name -> attribute (None where absent).
 _ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
@@ -91,6 +94,11 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
+    near = config.near_goal_config()
+    if config.cd_mirror or (config.model_free and config.q_mirror) or (
+        near is not None and near.cd_mirror
+    ):
+        observation_symmetries(env.task)  # before the CDs: a ValueError naming the fix
     _check_sizes(config, env)
     return int(seed)
 
@@ -108,6 +116,18 @@ def _memory_limit() -> int:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not POSIX: assume 64 GiB
         return 64 << 30
+
+
+class RandomTies:
+    """``value`` plus a uniform jitter in [0, 1e-9): tied scores ordered at random."""
+
+    def __init__(self, value, seed: int = 0) -> None:
+        self.value = value
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        scores = np.asarray(self.value(rows), dtype=float)
+        return scores + 1e-9 * self.rng.random(scores.shape)
 
 
 class AIPoL:
@@ -231,6 +251,7 @@ class AIPoL:
             len(members) - 1)]
         self.u_members_, scales = [], []
         for demonstrations, seed in zip(members, seeds, strict=True):
+            check_spread(demonstrations, self.features_)
             ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
             rows = self._mapped("u", self.features_(np.concatenate(demonstrations)))
             ranker = self._ranker("u", seed).fit(rows, ranks, groups)
@@ -245,12 +266,12 @@ class AIPoL:
         ``cd_mirror`` (the task's state symmetry)."""
         cfg = self.config
         observations = [cd.observations for cd in self.counter_demonstrations_]
-        signs = observation_symmetry(env.task) if cfg.cd_mirror else None
+        mirrors = observation_symmetries(env.task) if cfg.cd_mirror else ()
         members = []
         for first in range(0, len(observations), cfg.n_cds):
             demonstrations = observations[first:first + cfg.n_cds]
-            if signs is not None:
-                demonstrations = demonstrations + [cd * signs for cd in demonstrations]
+            demonstrations = demonstrations + [cd * signs for signs in mirrors
+                                               for cd in demonstrations]
             members.append(demonstrations)
         return members
 
@@ -329,10 +350,9 @@ class AIPoL:
         """The CD states U was fitted on: with ``cd_mirror``, their mirror images too (U is
         as known at a state's mirror as at the state)."""
         observations = [cd.observations for cd in self.counter_demonstrations_]
-        if self.config.cd_mirror:
-            signs = observation_symmetry(task)
-            observations = observations + [o * signs for o in observations]
-        return np.concatenate(observations)
+        mirrors = observation_symmetries(task) if self.config.cd_mirror else ()
+        return np.concatenate(observations + [o * signs for signs in mirrors
+                                              for o in observations])
 
     def _set_near_region(self) -> None:
         """Where the near-goal agent acts: its U (the one it plans on) at least the threshold
@@ -378,16 +398,23 @@ class AIPoL:
                 self._switch = NearGoalSwitch(self._planner, near._planner, region)
         return self
 
-    def set_pseudo_value(self, value: Scorer | None) -> AIPoL:
+    def set_pseudo_value(
+        self, value: Scorer | None, ties: str = "neutral", seed: int = 0,
+        keep_region: bool = False,
+    ) -> AIPoL:
         """Acts on ``value`` (feature rows (B, dim) -> (B,)) in place of the fitted U; None
         goes back to the fitted U.
 
         ``value`` replaces every U the agent reads: the one it plans on, `pseudo_value`'s,
         and with a near-goal agent that agent's U and the region where it acts (its
-        threshold recomputed on ``value``). For control experiments: a constant ``value``
-        leaves pi_U only the failure ranking of its look-ahead, so comparing with it shows
-        what the learned U itself contributes. An agent acting on a replaced U cannot be
-        saved (`save` refuses): the file would hold the fitted U, not this one.
+        threshold recomputed on ``value``; ``keep_region=True`` leaves the region where it
+        is). For control experiments: a constant ``value`` leaves pi_U only the failure
+        ranking of its look-ahead, so comparing with it shows what the learned U itself
+        contributes. ``ties`` says where the planner's ties go: ``'neutral'`` (the planners'
+        own rule: the neutral action), or ``'random'``: ``value`` plus a jitter below 1e-9
+        drawn by a generator seeded with ``seed``, so that tied scores are ordered at random
+        (the constant-U control reported both ways). An agent acting on a replaced U cannot
+        be saved (`save` refuses): the file would hold the fitted U, not this one.
         """
         self._check_fitted()
         if self.config.model_free:
@@ -395,11 +422,15 @@ class AIPoL:
         if value is not None and not callable(value):
             raise ValueError(f"value must be a callable on feature rows (B, {self.features_.dim})"
                              f" -> (B,), or None for the fitted U; got {type(value).__name__}.")
+        validate_choice("ties", ties, ("neutral", "random"))
+        if value is not None and ties == "random":
+            value = RandomTies(value, seed)
         self._pseudo_value = value
         self._u_scorer = self._fitted_u_scorer if value is None else value
         if getattr(self, "near_goal_", None) is not None:
             self.near_goal_.set_pseudo_value(value)
-            self._set_near_region()
+            if not keep_region:
+                self._set_near_region()
         if self._env is not None:
             self.bind(self._env)
         return self

@@ -66,6 +66,21 @@ DM_CONTROL_DEFAULTS.update(
      for domain, task in (("cartpole", "balance"), ("cartpole", "swingup"),
                           ("acrobot", "swingup"))}
 )
+
+# Goal tasks whose goal is stable under the neutral action (neutral CDs would never leave
+# it): random-controller CDs from the goal, the sampling planner. First configs, not yet
+# screened recipes: their figures are in docs/goal_tasks.md.
+_GOAL = dict(n_cds=10, cd_length=200, cd_start="target", cd_controller="random", u_C=1.0,
+             planner="sampling")
+DM_CONTROL_DEFAULTS.update({
+    # A quadratic U, each CD mirrored in x, y and both.
+    ("point_mass", "easy"): dict(_GOAL, u_features="quadratic", cd_mirror=True),
+    # A Gaussian U on (to_target, velocity): where the target sits is not in U.
+    ("reacher", "easy"): dict(_GOAL, u_gamma=5.0),
+    ("reacher", "hard"): dict(_GOAL, u_gamma=5.0),
+    ("ball_in_cup", "catch"): dict(_GOAL, u_features="quadratic"),
+})
+
 # Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
 # change the recipe of every later config.
 DM_CONTROL_DEFAULTS.update({key: plain(values) for key, values in DM_CONTROL_DEFAULTS.items()})
