@@ -794,6 +794,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         records = iter_trials(
             args.domain, task, config, args.runs, seed=args.seed,
             task_kwargs=task_kwargs, max_steps=args.max_steps, n_jobs=args.jobs,
+            step_progress=None,  # a bar over a long episode's steps, on a terminal
         )
         what, unit = f"{_plural(args.runs, 'run')} (one training and one episode each)", "run"
     else:
@@ -804,7 +805,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
                 f"{args.agent} holds a {'model-free' if agent.config.model_free else 'model-based'}"
                 " agent with its own config; drop --model-free/--set or train a new one."
             )
-        records = iter_episodes(agent, env, args.runs, seed=args.seed, max_steps=args.max_steps)
+        records = iter_episodes(agent, env, args.runs, seed=args.seed, max_steps=args.max_steps,
+                                step_progress=None)
         what, unit = f"{_plural(args.runs, 'episode')} of {args.agent}", "episode"
     if args.json is not None:  # what a killed command leaves: no run finished yet
         try:
