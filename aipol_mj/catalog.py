@@ -27,6 +27,8 @@ _SUITE, _REFERENCE, _DM_CONTROL = (
 _BICYCLE_ACTIONS = ((-2.0, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02), (0.0, 0.0))
 _BICYCLE_NAMES = ("steer_left", "steer_right", "lean_left", "lean_right", "neutral")
 _UNIT, _LIGHT = ((-1.0,), (0.0,), (1.0,)), ((-0.3,), (0.0,), (0.3,))
+#: {-1, 0, 1} for each of two actuators, every combination.
+_TWO = tuple((a, b) for a in (-1.0, 0.0, 1.0) for b in (-1.0, 0.0, 1.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +79,10 @@ TASKS: tuple[TaskEntry, ...] = (
     _dm("cartpole", "balance_sparse", _LIGHT, 0.01),
     _dm("cartpole", "swingup_sparse", _UNIT, 0.01),
     _dm("acrobot", "swingup_sparse", _UNIT, 0.01),
+    _dm("point_mass", "easy", _TWO, 0.02),
+    _dm("reacher", "easy", _TWO, 0.02),
+    _dm("reacher", "hard", _TWO, 0.02),
+    _dm("ball_in_cup", "catch", _TWO, 0.02),
 )
 #: The tasks of each domain, in the order of `TASKS`.
 TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {}
