@@ -33,6 +33,10 @@ from aipol_mj.suite.environment import INTEGRATION_STATE, integration_state, n_s
 from aipol_mj.suite.protocol import check_task, noise_dim
 
 _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+#: ``nthread`` may be at most this many times the usable CPUs: more threads cannot run at
+#: once, and each holds an MjData (about ``model.narena`` bytes) and a thread stack, so that
+#: thousands of them exhaust the address space (mujoco's pool then hangs instead of failing).
+THREADS_PER_CPU = 4
 _WARMSTART = int(mujoco.mjtState.mjSTATE_WARMSTART)
 # Below this many physics steps per call, one thread beats a pool (thread start-up dominates).
 _SERIAL_STEPS = 20_000
@@ -58,6 +62,19 @@ def _state_columns(model: mujoco.MjModel, spec: int) -> np.ndarray:
     return np.asarray(columns, dtype=np.intp)
 
 
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity where the OS reports it)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):  # not Linux
+        return os.cpu_count() or 1
+
+
+def max_threads() -> int:
+    """The largest ``nthread`` a `TransitionModel` takes: `THREADS_PER_CPU` per usable CPU."""
+    return THREADS_PER_CPU * usable_cpus()
+
+
 def model_for(env, nthread: int | None = None):
     """The transition model of ``env``: its own (``env.transition_model(nthread)``, e.g. an
     ``aipol_mj.reference`` model given by equations), else a `TransitionModel` of its MuJoCo
@@ -67,6 +84,23 @@ def model_for(env, nthread: int | None = None):
     if callable(own):
         return own(nthread=nthread)
     return TransitionModel(env, nthread=nthread)
+
+
+def _check_nthread(nthread: object) -> int:
+    """``nthread`` as an int in [1, `max_threads`()] (None: the usable CPUs), or a ValueError."""
+    if nthread is None:
+        return usable_cpus()
+    limit = max_threads()
+    if (
+        isinstance(nthread, bool)
+        or not isinstance(nthread, numbers.Integral)
+        or not 1 <= nthread <= limit
+    ):
+        raise ValueError(
+            f"nthread must be None (the {usable_cpus()} usable CPUs) or an int in [1, {limit}] "
+            f"({THREADS_PER_CPU} per usable CPU), got {nthread!r}."
+        )
+    return int(nthread)
 
 
 class StateObservation:
@@ -134,8 +168,9 @@ class TransitionModel:
       env: A ``dm_control.rl.control.Environment`` whose task offers ``actions``,
         ``control(actions, noise)``, ``goal_reached`` and ``failed``, and optionally
         ``noise_dim`` and ``sensor_observation``.
-      nthread: Threads for large batches (default: the CPU count); small batches run on the
-        calling thread.
+      nthread: Threads for large batches, in [1, `max_threads`()] (`THREADS_PER_CPU` per
+        usable CPU; default: the usable CPUs); small batches run on the calling thread. The
+        results do not depend on it.
 
     Threads may share a model: its rollout buffers and MjData are used by one call at a time
     (a lock), so concurrent calls give the serial results. The env itself (``set_state``,
@@ -143,6 +178,7 @@ class TransitionModel:
     """
 
     def __init__(self, env: control.Environment, nthread: int | None = None) -> None:
+        self._nthread = _check_nthread(nthread)  # before any work
         task = env.task
         check_task(task, ("actions", "control", "goal_reached", "failed"))
         self._noise_dim = noise_dim(task)
@@ -163,11 +199,6 @@ class TransitionModel:
         self.nstate = mujoco.mj_stateSize(self._model, INTEGRATION_STATE)
         self._physics_columns = _state_columns(self._model, _FULLPHYSICS)
         self._warmstart_columns = _state_columns(self._model, _WARMSTART)
-        if nthread is not None and (
-            isinstance(nthread, bool) or not isinstance(nthread, numbers.Integral) or nthread < 1
-        ):
-            raise ValueError(f"nthread must be None (CPU count) or an int >= 1, got {nthread!r}.")
-        self._nthread = (os.cpu_count() or 1) if nthread is None else int(nthread)
         self._serial = rollout.Rollout(nthread=0)
         self._pool: rollout.Rollout | None = None
         self._serial_data = [mujoco.MjData(self._model)]
@@ -351,15 +382,37 @@ class Branches:
 
     def predict(self, state: np.ndarray, rows: np.ndarray | None = None) -> Prediction:
         """Rolls the sequences (those of ``rows``) forward from ``state``, (nstate,) or
-        (B, nstate), one state per rolled-out branch."""
+        (B, nstate), one state per rolled-out branch. ``rows``: a 1-D integer array of branch
+        indices, each in [0, batch) (a ValueError otherwise)."""
         owner = self._owner
         state = owner._check_state(state)
-        ctrl = self._ctrl if rows is None else self._ctrl[rows]
+        ctrl = self._ctrl if rows is None else self._ctrl[self._check_rows(rows)]
         batch = len(ctrl)
         if state.ndim == 2 and state.shape[0] != batch:
             raise ValueError(f"{state.shape[0]} states given for {batch} action sequences.")
         with owner._lock:
             return self._predict_locked(state, ctrl, batch)
+
+    def _check_rows(self, rows: object) -> np.ndarray:
+        """``rows`` as a 1-D array of branch indices in [0, batch), or a ValueError: numpy
+        would take a negative index from the end, silently rolling out another branch."""
+        try:
+            indices = np.asarray(rows)
+        except ValueError:  # ragged nested lists
+            indices = np.asarray(rows, dtype=object)
+        if indices.ndim != 1 or not (
+            np.issubdtype(indices.dtype, np.integer) or indices.size == 0
+        ):
+            raise ValueError(
+                f"rows must be a 1-D array of integer branch indices in [0, {self.batch}), got "
+                f"shape {indices.shape} and dtype {indices.dtype}."
+            )
+        if indices.size and (indices.min() < 0 or indices.max() >= self.batch):
+            raise ValueError(
+                f"rows must index the {self.batch} branches, in [0, {self.batch}), got "
+                f"[{indices.min()}, {indices.max()}]."
+            )
+        return indices.astype(np.intp)
 
     def _predict_locked(self, state: np.ndarray, ctrl: np.ndarray, batch: int) -> Prediction:
         owner = self._owner

@@ -42,6 +42,12 @@ EXACT_MAX_SAMPLES = 500
 # are rounding noise of the eigendecomposition and would blow up out-of-sample scores.
 _EIG_RTOL = 1e-10
 _CHUNK = 1 << 22  # kernel entries computed at once when mapping many samples
+# The solver's dual weights of the loss planes are about 1 / (C |g|^2 / R) at w = 0 (R the
+# summed loss, g its gradient, both proportional to C) beside the zero plane's ~1: beyond this
+# ratio they fall under float64's resolution of the QP, which then never leaves w = 0 and
+# returns a constant scorer (measured: exact up to ~2e12, a worse ranking at 2e13, constant
+# scores from ~1e15). The largest C that works scales as 1 / (|g|^2 / R), i.e. with the data.
+_MAX_CURVATURE = 1e12
 
 
 def _one_blas_thread():
@@ -197,6 +203,22 @@ class RankSVM(FittedState, BaseEstimator):
     n_iter_ : int
         Cutting-plane iterations run.
 
+    Groups in model selection
+    -------------------------
+    ``GridSearchCV(RankSVM(), cv=GroupKFold(3)).fit(X, y, groups=g)`` hands ``g`` to the
+    splitter only: each fold's RankSVM then fits (and scores) every pair across groups as
+    well, a different ranking problem, silently. With metadata routing the groups reach
+    ``fit`` and ``score``::
+
+        import sklearn
+        sklearn.set_config(enable_metadata_routing=True)
+        ranker = RankSVM().set_fit_request(groups=True).set_score_request(groups=True)
+        GridSearchCV(ranker, {"C": [0.1, 1.0]}, cv=GroupKFold(3)).fit(X, y, groups=g)
+
+    ``C`` must stay below what the solver resolves in float64 on the data (about
+    ``1e12 / (|g|^2 / R)``, with ``R`` and ``g`` the summed pair loss and its gradient at
+    ``f = 0``); a larger one is a ValueError naming the largest that works.
+
     Notes
     -----
     Solver: Joachims' 1-slack cutting planes (SVM-perf, 2006), stabilised around the best
@@ -331,7 +353,11 @@ class RankSVM(FittedState, BaseEstimator):
         y : array-like of shape (n_samples,)
             Higher is better; ties give no pair. For a counter-demonstration, ``y = -t``.
         groups : array-like of shape (n_samples,), default=None
-            Pairs are formed only inside a group (e.g. one group per CD).
+            Pairs are formed only inside a group (e.g. one group per CD); None pairs every
+            two rows of distinct y. Inside a meta-estimator (``GridSearchCV``, ``Pipeline``,
+            ``cross_validate``) ``groups`` reaches ``fit`` and ``score`` only through
+            scikit-learn's metadata routing (see the class docstring); without it, the
+            splitter alone gets them and RankSVM pairs rows across groups, silently.
         """
         self._check_params()
         X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True,
@@ -409,7 +435,33 @@ class RankSVM(FittedState, BaseEstimator):
 
             return self._solve(oracle, Phi, proj)
 
+    def _check_C_range(self, oracle, dim: int) -> None:
+        """Refuses, before solving, a C too large for the solver on these features (see
+        `_MAX_CURVATURE`), naming the largest C that works on them."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            loss, gradient = oracle(np.zeros(dim))
+            curvature = float(gradient @ gradient) / loss if loss > 0 else 0.0
+        if not np.isfinite(curvature) or curvature > _MAX_CURVATURE:
+            C = float(self.C)
+            largest = C * _MAX_CURVATURE / curvature if np.isfinite(curvature) else 0.0
+            raise ValueError(
+                f"C={C:g} is too large for these data: the solver cannot resolve it in float64 "
+                f"and would return a constant scorer; C must lie in (0, {largest:.3g}] for this "
+                "X and y (the bound falls with more pairs and larger features), "
+                "or rescale X."
+            )
+
+    def _warn_if_constant(self, f: np.ndarray) -> None:
+        if not np.ptp(f) > 0:
+            # C is in range (checked before solving): the optimum itself orders nothing, as
+            # when each pair is contradicted by another (mirrored groups, say).
+            self._warn_constant(
+                f"the optimum scores every training row {f[0]:.3g} (its pairs cancel out: "
+                "each ordering is contradicted by another)"
+            )
+
     def _solve(self, oracle, Phi: np.ndarray, proj: np.ndarray | None) -> RankSVM:
+        self._check_C_range(oracle, Phi.shape[1])
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
@@ -428,6 +480,8 @@ class RankSVM(FittedState, BaseEstimator):
         self.objective_ = float(res["objective"])
         self.duality_gap_ = float(res["objective"] - res["lower_bound"])
         self.n_iter_ = int(res["n_iter"])
+        if np.ptp(Phi, axis=0).any():  # else _features already warned: identical rows
+            self._warn_if_constant(Phi @ w)
         if not res["converged"]:
             warnings.warn(f"RankSVM stopped after max_iter={self.max_iter} iterations with a "
                           f"relative duality gap of {self.duality_gap_ / self.objective_:.2g}"

@@ -24,7 +24,6 @@ import collections
 
 import mujoco as mj
 import numpy as np
-from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.utils import containers
 from dm_env import specs
@@ -165,7 +164,7 @@ class BicycleObservation(common.SensorObservation):
         return self._last_observation.copy()
 
 
-class Physics(mujoco.Physics):
+class Physics(common.ReplayablePhysics):
     """Physics of the bicycle, with its lean and steer state as features."""
 
     def after_reset(self) -> None:

@@ -15,20 +15,117 @@ A task of this suite offers the agent what AIPoL and SARSA need, through its pub
 from __future__ import annotations
 
 import collections
+import importlib
+import importlib.util
 import inspect
 import numbers
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
+from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 
 from aipol_mj.validation import validate_bool, validate_choice, validate_number
 
 _COMMON_INCLUDES = ("common/materials.xml", "common/skybox.xml", "common/visual.xml")
+_INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+_loaded_before_gl = False
+
+
+def _mesa_llvm_loaded() -> bool:
+    """Whether an LLVM is mapped in this process (True where that cannot be read: not Linux,
+    where the clash is not known, so that nothing is loaded there)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            return "libLLVM" in maps.read()
+    except OSError:
+        return True
+
+
+def load_before_gl() -> None:
+    """Loads triton (PyPI torch's compiler, with its own LLVM) before the first OpenGL context.
+
+    Mesa's software EGL loads its LLVM at the first render; a triton loaded after it (torch's
+    ``torch._dynamo``, imported by ``torch.optim``, say by building an SB3 PPO) crashes the
+    process with SIGSEGV. Loaded first, both work. Once per process, before any render; free
+    where triton is not installed (one ``find_spec``); nothing where Mesa's LLVM is already
+    loaded (``MUJOCO_GL=egl`` set before dm_control was imported), since loading triton then
+    is the crash itself: import ``torch._dynamo`` before ``aipol_mj.suite`` there.
+    """
+    global _loaded_before_gl
+    if _loaded_before_gl:
+        return
+    _loaded_before_gl = True
+    if "triton" in sys.modules or importlib.util.find_spec("triton") is None:
+        return
+    if _mesa_llvm_loaded():
+        return
+    try:
+        importlib.import_module("triton")
+    except Exception:  # noqa: BLE001  a broken triton install is torch's problem, not a render's
+        pass
+
+
+class ReplayablePhysics(dm_mujoco.Physics):
+    """dm_control's Physics whose ``get_state`` and ``set_state`` replay a simulation exactly.
+
+    dm_control's state is qpos, qvel and act; the next step also depends on the time, the
+    constraint solver's warm start (``qacc_warmstart``) and the controls, so replaying from it
+    differs in the last bits (about 1e-16 on the mountain car, 1e-14 on the bicycle). Here
+    ``get_state()`` is MuJoCo's full integration state (``mjSTATE_INTEGRATION``, as
+    ``aipol_mj.model.TransitionModel.get_state``), and putting it back with ``set_state``
+    inside ``physics.reset_context()`` (or followed by ``physics.forward()``, which
+    dm_control's step expects after any change of state) makes the following steps bit for
+    bit those of the original. ``set_state`` still takes dm_control's shorter vector, and
+    both take dm_control's ``sig`` (an ``mjtState`` bit set).
+    """
+
+    def render(self, *args, **kwargs) -> np.ndarray:
+        """dm_control's ``render``, once triton is loaded before the first OpenGL context
+        (`load_before_gl`)."""
+        load_before_gl()
+        return super().render(*args, **kwargs)
+
+    def _legacy_size(self) -> int:
+        return sum(item.size for item in self._physics_state_items())
+
+    def get_state(self, sig: int | None = None) -> np.ndarray:
+        """The state ``sig`` (default: ``mjSTATE_INTEGRATION``) as a new float64 vector."""
+        sig = _INTEGRATION_STATE if sig is None else int(sig)
+        state = np.empty(mujoco.mj_stateSize(self.model.ptr, sig))
+        mujoco.mj_getState(self.model.ptr, self.data.ptr, state, sig)
+        return state
+
+    def set_state(self, physics_state: np.ndarray, sig: int | None = None) -> None:
+        """Puts back a `get_state` vector (or dm_control's qpos, qvel and act, or the state
+        ``sig``); a ValueError names the sizes taken."""
+        state = np.asarray(physics_state, dtype=np.float64)
+        if sig is None:
+            full = mujoco.mj_stateSize(self.model.ptr, _INTEGRATION_STATE)
+            legacy = self._legacy_size()
+            if state.shape == (legacy,):
+                super().set_state(state)  # dm_control's layout: qpos, qvel, act
+                return
+            if state.shape != (full,):
+                raise ValueError(
+                    f"physics_state must have shape ({full},) (get_state: mjSTATE_INTEGRATION) "
+                    f"or ({legacy},) (qpos, qvel, act), got {state.shape}."
+                )
+            sig = _INTEGRATION_STATE
+        else:
+            size = mujoco.mj_stateSize(self.model.ptr, int(sig))
+            if state.shape != (size,):
+                raise ValueError(
+                    f"physics_state must have shape ({size},) for sig={sig}, got {state.shape}."
+                )
+        mujoco.mj_setState(self.model.ptr, self.data.ptr, np.ascontiguousarray(state), int(sig))
 
 
 def assets_dir() -> Path:

@@ -20,6 +20,28 @@ from aipol_mj.suite.common import flatten_observation
 INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
+def dm_environment(env) -> control.Environment:
+    """The dm_env environment behind ``env``, checked open.
+
+    ``env`` is a dm_control (or reference) env, this package's gymnasium env
+    (``aipol_mj.gym.SuiteEnv``, its ``dm_env``), or that env under gymnasium wrappers
+    (``gymnasium.make``'s ``TimeLimit``...: ``env.unwrapped``). A ValueError if its MuJoCo
+    physics was freed (the gymnasium env closed): nothing can be read from it any more.
+    """
+    inner = getattr(env, "unwrapped", env)
+    inner = getattr(inner, "dm_env", inner)
+    physics = getattr(inner, "physics", None)
+    if callable(getattr(physics, "free", None)):
+        try:
+            physics.data  # noqa: B018  (dm_control's free() deletes it)
+        except AttributeError:
+            raise ValueError(
+                "The env is closed (its physics was freed by close()); make a new env and "
+                "bind the agent to it (agent.bind(env))."
+            ) from None
+    return inner
+
+
 def task_actions(env: control.Environment) -> np.ndarray:
     """``env.task.actions`` as a (n_actions, action_dim) array, or a ValueError."""
     if protocol.missing_members(env.task, ["actions"]):

@@ -17,7 +17,6 @@ from __future__ import annotations
 import collections
 
 import numpy as np
-from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.utils import containers
 
@@ -56,7 +55,7 @@ def climb(
     )
 
 
-class Physics(mujoco.Physics):
+class Physics(common.ReplayablePhysics):
     """Physics of the mountain car, with the car's track coordinates as features."""
 
     def position(self) -> float:

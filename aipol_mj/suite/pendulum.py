@@ -13,7 +13,6 @@ from __future__ import annotations
 import collections
 
 import numpy as np
-from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.utils import containers
 
@@ -50,7 +49,7 @@ def swingup(
     )
 
 
-class Physics(mujoco.Physics):
+class Physics(common.ReplayablePhysics):
     """Physics of the pendulum, with its angle as features."""
 
     def angle(self) -> float:
