@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import importlib.util
 import json
 import math
 import os
@@ -41,7 +40,6 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from aipol_mj import __version__, catalog
@@ -55,17 +53,26 @@ if TYPE_CHECKING:
 # inside the commands; these names keep them reachable (and patchable) as before.
 
 
-def _lazy_module(name: str) -> ModuleType:
-    """``name`` as a module that is imported at the first access to one of its attributes."""
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.find_spec(name)
-    loader = importlib.util.LazyLoader(spec.loader)
-    spec.loader = loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    loader.exec_module(module)
-    return module
+class _LazyModule:
+    """A module imported the ordinary way at the first access to one of its attributes.
+
+    (importlib's LazyLoader would put a half-made package in ``sys.modules``, under which a
+    submodule imported elsewhere could run twice and give two copies of its classes.)
+    """
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(importlib.import_module(self._name), attribute)
+
+    def __repr__(self) -> str:
+        return f"<{self._name}, imported at its first use>"
+
+
+def _lazy_module(name: str) -> Any:
+    """``name``, imported at the first access to one of its attributes."""
+    return sys.modules.get(name) or _LazyModule(name)
 
 
 def _lazy_function(module: str, name: str) -> Callable[..., Any]:

@@ -89,8 +89,9 @@ def test_bad_input_raises_value_error_naming_what_is_valid(env_and_model):
         model.predict(state, np.zeros(3, int))
     with pytest.raises(ValueError, match="integer"):
         model.predict(state, np.zeros((1, 2)))
-    with pytest.raises(ValueError, match=r"\[0, 2\]"):
-        model.predict(state, np.array([[3]]))
+    last = len(env.task.actions) - 1
+    with pytest.raises(ValueError, match=rf"\[0, {last}\]"):
+        model.predict(state, np.array([[last + 1]]))
     with pytest.raises(ValueError, match="2 states given for 1"):
         model.predict(np.stack([state, state]), np.zeros((1, 1), int))
     with pytest.raises(ValueError, match="no noise"):
