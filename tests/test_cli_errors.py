@@ -64,7 +64,7 @@ def agent_file(tmp_path_factory):
 @pytest.mark.parametrize("seconds", ["-1", "0", "nan", "inf", "x"])
 def test_video_seconds_must_be_positive(tmp_path, seconds):
     out = tmp_path / "v.mp4"
-    with mock.patch("aipol_mj.render.render_episode", _fail):
+    with mock.patch("aipol_mj.render.episode_frames", _fail):
         _refused(["video", "pendulum", "swingup", "--out", str(out), f"--seconds={seconds}"],
                  "--seconds")
     assert not out.exists()
@@ -82,7 +82,7 @@ def test_unwritable_json_is_refused_before_the_runs():
 
 
 def test_unwritable_video_is_refused_before_rendering():
-    with mock.patch("aipol_mj.render.render_episode", _fail):
+    with mock.patch("aipol_mj.render.episode_frames", _fail):
         _refused(["video", "pendulum", "swingup", "--out", "/proc/v.mp4"], "/proc/v.mp4")
 
 
@@ -276,7 +276,7 @@ def test_a_full_json_device_is_refused_before_the_runs():
 
 @pytest.mark.parametrize("name", ["myvideo", "myvideo.xyz", "clip.npz"])
 def test_a_video_name_without_a_known_format_is_refused_before_rendering(tmp_path, name):
-    with mock.patch("aipol_mj.render.render_episode", _fail):
+    with mock.patch("aipol_mj.render.episode_frames", _fail):
         _refused(["video", "pendulum", "swingup", "--out", str(tmp_path / name)],
                  ".mp4", ".webm", ".gif")
 
