@@ -613,8 +613,8 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, default=None, help="write the records here")
     parser.add_argument(
         "--max-steps", type=_POSITIVE, default=None,
-        help="cap on an episode's steps; a capped episode is marked \"capped\" and decides no "
-        "success (its success is null)",
+        help="cap on an episode's steps; a capped episode is marked \"capped\", its success "
+        "decided over the steps it ran",
     )
     parser.add_argument(
         "--jobs", type=_POSITIVE, default=1,
@@ -859,7 +859,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     if summary.get("successes") is not None:
         lines.append(f"{'successes':<28} {summary['successes']} / {runs}")
     if summary.get("capped"):
-        lines.append(f"{'capped (no success decided)':<28} {summary['capped']} / {runs}")
+        lines.append(f"capped by --max-steps (success over the steps run)  "
+                     f"{summary['capped']} / {runs}")
     if summary.get("diverged"):
         lines.append(f"{'diverged (failed runs)':<28} {summary['diverged']} / {runs}")
     lines.append(f"{'':<28} {'mean':>10} {'median':>10} {'min':>10} {'max':>10}")

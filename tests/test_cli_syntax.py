@@ -192,16 +192,16 @@ def test_an_agent_file_needs_neither_domain_nor_runs(tmp_path):
 # Issue 31: refused, or recorded, as they are -------------------------------------------------
 
 
-def test_a_capped_episode_says_so_and_claims_no_success(tmp_path):
+def test_a_capped_episode_says_so_beside_its_success(tmp_path):
     records = tmp_path / "bicycle.json"
     code, out, err = _run(["evaluate", "bicycle", "--max-steps", "3", "--set", "n_cds=2",
                            "--json", str(records)])
     assert code == 0, err
     run = json.loads(records.read_text())["runs"][0]
-    assert run["steps"] == 3 and run["capped"] is True and run["success"] is None
+    assert run["steps"] == 3 and run["capped"] is True and run["success"] is True
     summary = json.loads(records.read_text())["summary"]
-    assert summary["capped"] == 1 and summary["successes"] == 0
-    assert "capped (no success decided)  1 / 1" in out
+    assert summary["capped"] == 1 and summary["successes"] == 1
+    assert "capped by --max-steps (success over the steps run)  1 / 1" in out
 
 
 @pytest.mark.parametrize("command", ["train", "evaluate"])

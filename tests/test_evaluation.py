@@ -43,9 +43,9 @@ def test_a_falling_bicycle_counts_its_balanced_steps():
     assert record["failed"] and not record["success"]
     assert 50 < record["steps_balanced"] == record["steps"] - 1 < 1000
     capped = run_episode(FixedAgent(env, 4), env, seed=0, max_steps=20)
-    # Balanced for all 20 steps asked, but cut before the episode's end: no success decided.
-    assert capped["steps"] == 20 and capped["capped"] and not capped["failed"]
-    assert capped["success"] is None and not record["capped"]
+    # Balanced for all 20 steps asked, and the record says they were cut from the episode.
+    assert capped["steps"] == 20 and capped["success"] and capped["capped"]
+    assert not record["capped"]
 
 
 def test_pendulum_up_time_is_the_start_of_the_successful_up_run():

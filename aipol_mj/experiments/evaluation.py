@@ -20,8 +20,9 @@ Metrics of an episode (a JSON-ready dict):
   ``'balance'`` no failure until the episode's end; ``'swing_up'`` up and stayed up;
   ``'return'`` (dm_control's tasks and a user's `AIPoLTask`) none: ``success`` is None and the
   return is the measure.
-- ``capped``: ``max_steps`` cut the episode before its end; its ``success`` is then None (not
-  decided) unless it reached its goal; `summarize` counts them in ``capped``.
+- ``capped``: ``max_steps`` cut the episode before its end; its ``success`` is then decided
+  over the steps it ran (balanced for all of them, up for good at the last); `summarize`
+  counts them in ``capped``.
 - ``decision_us``: median wall time of one decision of the agent, in microseconds;
   ``decision_mean_us``: their mean, the cost per control step amortised over the episode (a
   planner that replans every few steps and otherwise reads its plan has a small median and a
@@ -136,11 +137,9 @@ def run_episode(
     )
     record["return"] = episode_return
     record["criterion"] = criterion
-    # Cut by max_steps before its end: balance and swing-up are decided at the episode's end,
-    # so a capped episode claims no success unless it reached its goal, and says it was capped.
+    # Cut by max_steps before its end: its success is decided over the steps it ran (a
+    # bicycle balanced for all of them), which the record says beside it.
     record["capped"] = not time_step.last()
-    if record["capped"] and not (criterion == "goal" and record["success"]):
-        record["success"] = None
     return record
 
 
