@@ -20,6 +20,14 @@ from aipol_mj.suite.common import flatten_observation
 INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
+def dm_environment(env) -> control.Environment:
+    """The dm_env environment behind ``env``: a dm_control (or reference) env as it is, this
+    package's gymnasium env (``aipol_mj.gym.SuiteEnv``) its ``dm_env``, under any gymnasium
+    wrappers (``env.unwrapped``)."""
+    inner = getattr(env, "unwrapped", env)
+    return getattr(inner, "dm_env", inner)
+
+
 def task_actions(env: control.Environment) -> np.ndarray:
     """``env.task.actions`` as a (n_actions, action_dim) array, or a ValueError."""
     if protocol.missing_members(env.task, ["actions"]):
