@@ -23,9 +23,9 @@ import numpy as np
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
-from aipol_mj.aipol.feature_maps import MappedScorer, feature_map
-from aipol_mj.aipol.pseudo_q import q_constraints, triplets
-from aipol_mj.aipol.traces import random_trajectories
+from aipol_mj.aipol.value.feature_maps import MappedScorer, feature_map
+from aipol_mj.aipol.value.pseudo_q import q_constraints, triplets
+from aipol_mj.aipol.value.traces import random_trajectories
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.ranking import KernelScorer
 

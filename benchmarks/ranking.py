@@ -53,7 +53,7 @@ def suite_cd(domain: str, task: str, T: int) -> np.ndarray | None:
     neutral action, as the task's kernel features; None when the suite is not available."""
     try:
         from aipol_mj import suite
-        from aipol_mj.aipol.features import StateFeatures
+        from aipol_mj.aipol.value.features import StateFeatures
         from aipol_mj.suite.environment import neutral_action
     except ImportError:
         return None

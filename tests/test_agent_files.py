@@ -11,8 +11,8 @@ from test_persistence_errors import _rewrite
 
 from aipol_mj import archive, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig, persistence
-from aipol_mj.aipol.counterdemo import observation_symmetry
-from aipol_mj.aipol.near_goal import NearGoalSwitch
+from aipol_mj.aipol.cd.counterdemo import observation_symmetry
+from aipol_mj.aipol.planning.near_goal import NearGoalSwitch
 from aipol_mj.cli import main
 from aipol_mj.suite.environment import flat_observation
 

@@ -15,7 +15,7 @@ import pytest
 from aipol_mj import cli, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol import agent as agent_module
-from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.aipol.recipes.dm_control.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.baselines.sarsa import SarsaConfig
 from aipol_mj.baselines.tile_coding import TileCoder
 
@@ -308,7 +308,7 @@ def test_the_tile_coder_refuses_what_it_would_truncate():
 
 
 def test_a_huge_episode_length_collects_only_the_transitions_asked_for():
-    from aipol_mj.aipol.traces import random_trajectories
+    from aipol_mj.aipol.value.traces import random_trajectories
     from aipol_mj.model import TransitionModel
 
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})

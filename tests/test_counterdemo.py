@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from aipol_mj import suite
-from aipol_mj.aipol.counterdemo import counter_demonstrations
-from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.traces import random_trajectories
+from aipol_mj.aipol.cd.counterdemo import counter_demonstrations
+from aipol_mj.aipol.value.features import StateFeatures
+from aipol_mj.aipol.value.traces import random_trajectories
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite.environment import neutral_action
 

@@ -5,8 +5,8 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.counterdemo import CounterDemonstration, counter_demonstrations
-from aipol_mj.aipol.dissipation import (
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration, counter_demonstrations
+from aipol_mj.aipol.cd.dissipation import (
     KnownRegionScorer,
     added_damping,
     damped_copy,

@@ -8,7 +8,7 @@ from dm_control import suite as dm_suite
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig, recipes
-from aipol_mj.aipol.policies import ValueGreedyPolicy
+from aipol_mj.aipol.planning.greedy import ValueGreedyPolicy
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite import dm_control_tasks
 from aipol_mj.suite.dm_control_tasks import (

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from aipol_mj import render, suite
-from aipol_mj.aipol.counterdemo import make_controller
+from aipol_mj.aipol.cd.counterdemo import make_controller
 from aipol_mj.suite.environment import neutral_action
 
 

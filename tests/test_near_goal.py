@@ -8,7 +8,7 @@ from test_persistence_errors import _rewrite
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
+from aipol_mj.aipol.planning.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
 from aipol_mj.suite.environment import flat_observation, seed_task
 
 # Small CDs keep the fits fast: a swing-up agent (greedy, 2 CDs) over a balance recipe.

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from aipol_mj.aipol.counterdemo import CounterDemonstration
-from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.pseudo_q import (
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
+from aipol_mj.aipol.value.features import StateFeatures
+from aipol_mj.aipol.value.pseudo_q import (
     Triplets,
     action_features,
     mirror_constraints,
@@ -107,7 +107,7 @@ def test_action_rows_scale_actions_to_the_unit_box():
 
 def test_traces_with_a_neutral_tail_pair_each_decision_with_the_state_after_it():
     from aipol_mj import reference
-    from aipol_mj.aipol.traces import random_trajectories
+    from aipol_mj.aipol.value.traces import random_trajectories
     from aipol_mj.model import model_for
 
     env = reference.load(random=0)

@@ -11,9 +11,9 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol import planners as planner_registry
+from aipol_mj.aipol.planning import registry as planner_registry
 from aipol_mj.aipol.config import DEFAULTS, DEVIATIONS, Q_FIELDS
-from aipol_mj.aipol.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.aipol.recipes.dm_control.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.params import Integer
 from aipol_mj.ranking import RANKERS, FittedState, register_ranker
 from aipol_mj.suite.dm_control_tasks import PREFIX, RECIPES

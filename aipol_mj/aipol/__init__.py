@@ -1,11 +1,27 @@
-"""The AIPoL agent (Sebag et al., ECML-PKDD 2016) and its parts, in the order `AIPoL.fit` runs
-them: `config` (Table 1), `counterdemo` (the CDs and their Eq. 3 ranks), `features` (the
-kernel's state features), U by `aipol_mj.ranking.RankSVM`, then either `policies` (pi_U through
-the known model, Eq. 5-6) or, model-free, `traces` (random transitions), `pseudo_q` (Eq. 9-13)
-and pi_Q; `persistence` keeps a fitted agent in an npz file.
+"""The AIPoL agent (Sebag et al., ECML-PKDD 2016), split along its data flow into stage
+packages, each owning its options: ``cd`` (the counter-demonstrations and their Eq. 3 ranks,
+the damped copy, the CD generators' registry) -> ``value`` (the state features and feature
+maps, U by a registered ranker, model-free Q from random traces, Eq. 9-13) -> ``planning``
+(pi_U through the known model: the protocol, the registry, greedy Eq. 5-6, sampling, the
+near-goal switch); ``recipes`` holds Table 1 and the per-domain defaults, ``config`` the
+nested `AIPoLConfig`, ``agent`` the pipeline `AIPoL`, ``persistence`` its npz file.
+
+``from aipol_mj.aipol import AIPoLConfig`` loads no physics; ``AIPoL`` is imported on first
+use.
 """
 
-from aipol_mj.aipol.agent import AIPoL
-from aipol_mj.aipol.config import TABLE_1, AIPoLConfig
+from aipol_mj.aipol.config import AIPoLConfig
 
 __all__ = ["TABLE_1", "AIPoL", "AIPoLConfig"]
+
+
+def __getattr__(name: str):
+    if name == "AIPoL":
+        from aipol_mj.aipol.agent import AIPoL
+
+        return AIPoL
+    if name == "TABLE_1":
+        from aipol_mj.aipol.recipes.defaults import TABLE_1
+
+        return TABLE_1
+    raise AttributeError(f"module 'aipol_mj.aipol' has no attribute {name!r}")

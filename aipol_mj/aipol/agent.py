@@ -19,8 +19,9 @@ Q-value, and the policy is greedy on Q (pi_Q, Alg. 2)::
 ``agent.policy`` is a dm_control policy (``dm_control.viewer.launch(env, agent.policy)``),
 ``agent.act(observation)`` returns an action index for gymnasium loops, and
 ``agent.save(path)`` / ``AIPoL.load(path)`` keep a fitted agent in an ``.npz`` file.
-The ranker (``config.ranker``) and the planner (``config.planner``) are chosen by name from
-``aipol_mj.ranking.RANKERS`` and ``aipol_mj.aipol.planners.PLANNERS``.
+The ranker (``config.u.ranker``) and the planner (``config.planner``) are chosen by name from
+``aipol_mj.ranking.RANKERS`` and ``aipol_mj.aipol.planning.registry.PLANNERS``; the CDs
+by their generator's, ``aipol_mj.aipol.cd.generators.CD_GENERATORS``.
 
 The model-based agent plans from the physics of the env it is bound to (the env it was
 fitted on, or ``agent.bind(env)``), so it must act in that env; the model-free agent needs
@@ -33,7 +34,6 @@ import contextlib
 import numbers
 import os
 import time
-import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -42,51 +42,23 @@ import numpy as np
 from dm_control.rl import control
 from threadpoolctl import threadpool_limits
 
-from aipol_mj.aipol import dissipation, persistence
+from aipol_mj.aipol import persistence
+from aipol_mj.aipol.cd import stage as cd_stage
+from aipol_mj.aipol.cd.counterdemo import observation_symmetries
 from aipol_mj.aipol.config import AIPoLConfig
-from aipol_mj.aipol.counterdemo import (
-    cd_ranks,
-    cds_from_arrays,
-    cds_to_arrays,
-    check_spread,
-    counter_demonstrations,
-    observation_symmetries,
-    observation_symmetry,
-)
-from aipol_mj.aipol.feature_maps import MappedScorer, feature_map, ranker_kernel
-from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
-from aipol_mj.aipol.planners import Planner, build_planner, noise_horizon
-from aipol_mj.aipol.policies import QGreedyPolicy, noise_draws
-from aipol_mj.aipol.pseudo_q import (
-    action_features,
-    mirror_constraints,
-    q_constraints,
-    q_rows,
-    triplets,
-)
-from aipol_mj.aipol.traces import random_trajectories
+from aipol_mj.aipol.planning.greedy import noise_draws
+from aipol_mj.aipol.planning.near_goal import NearGoalSwitch, near_goal_region, near_goal_threshold
+from aipol_mj.aipol.planning.registry import Planner, build_planner
+from aipol_mj.aipol.value import q as q_stage
+from aipol_mj.aipol.value import u as u_stage
+from aipol_mj.aipol.value.features import StateFeatures
+from aipol_mj.aipol.value.pseudo_q import action_features, q_rows
 from aipol_mj.model import TransitionModel, model_for
-from aipol_mj.ranking import MeanScorer, Ranker, Scorer, ranker_class
+from aipol_mj.ranking import Scorer
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
-from aipol_mj.suite.environment import (
-    dm_environment,
-    flat_observation,
-    n_sub_steps,
-    task_actions,
-)
+from aipol_mj.suite.environment import dm_environment, flat_observation, n_sub_steps, task_actions
 from aipol_mj.validation import validate_choice
-
-#: Fitted arrays saved as they are: file name -> attribute (None where absent).
-_ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
-           "u_scales": "u_scales_"}
-_NEAR = "near_goal/"  # prefix of the near-goal agent's arrays in the file
-
-
-def _u_ranker_names(count: int) -> list[str]:
-    """The file's names of U's rankers (``u_ensemble`` of them): 'u', then 'u_1', ..."""
-    return ["u"] + [f"u_{k}" for k in range(1, count)]
 
 
 def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any) -> int:
@@ -95,8 +67,8 @@ def _check_before_work(config: AIPoLConfig, env: control.Environment, seed: Any)
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}.")
     protocol.check_task(env.task)
     near = config.near_goal_config()
-    if config.cd_mirror or (config.model_free and config.q_mirror) or (
-        near is not None and near.cd_mirror
+    if config.cd.mirror or (config.model_free and config.q.mirror) or (
+        near is not None and near.cd.mirror
     ):
         observation_symmetries(env.task)  # before the CDs: a ValueError naming the fix
     _check_sizes(config, env)
@@ -118,6 +90,22 @@ def _memory_limit() -> int:
         return 64 << 30
 
 
+def _flat_observations(observations: Any, obs_dim: int) -> np.ndarray:
+    """``observations`` as a float array (..., obs_dim), or a ValueError naming the shape
+    expected (and refusing NaN and infinities, which no scorer ranks)."""
+    expected = f"flat observations of shape (..., {obs_dim})"
+    try:
+        array = np.asarray(observations, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"observations must be {expected} of numbers, got "
+                         f"{type(observations).__name__}.") from None
+    if array.ndim == 0 or array.shape[-1] != obs_dim:
+        raise ValueError(f"observations must be {expected}, got shape {array.shape}.")
+    if not np.isfinite(array).all():
+        raise ValueError(f"observations must be finite {expected}; got NaN or infinity.")
+    return array
+
+
 class RandomTies:
     """``value`` plus a uniform jitter in [0, 1e-9): tied scores ordered at random."""
 
@@ -131,29 +119,34 @@ class RandomTies:
 
 
 class AIPoL:
-    """An AIPoL agent, model-based (pi_U) or model-free (pi_Q, ``config.model_free``).
+    """An AIPoL agent, model-based (pi_U) or model-free (pi_Q, ``config.q``): the pipeline
+    cd -> u -> (q | plan), then acting. Each stage's work is its package's.
 
     Args:
       config: Hyper-parameters; `AIPoLConfig.for_domain` gives a suite domain's.
 
     Attributes after `fit`:
-      u_: The ranker of the pseudo-value U (``config.ranker``), on `features_`: the first of
-        `u_members_`, the ``config.u_ensemble`` rankers whose mean is U.
-      q_: The ranker of the pseudo Q-value (model-free only), on (state, action) rows.
+      u_: The first of `u_members_`, the ``config.u.ensemble`` rankers whose mean is U.
+      q_: The ranker of the pseudo Q-value (model-free), or None.
       features_: The observation-to-feature map (`StateFeatures`).
       counter_demonstrations_: The CDs U was fitted on.
       q_constraints_available_: Constraints that passed Eq. 12-13 (model-free only).
       fit_seconds_: Wall time of each stage of `fit`.
-      near_goal_: The near-goal agent (``config.near_goal``, `aipol_mj.aipol.near_goal`), or
-        None.
+      near_goal_: The near-goal agent (``config.near_goal``), or None: declared with the
+        config, fitted, saved and loaded with this one.
     """
 
     def __init__(self, config: AIPoLConfig | None = None) -> None:
         self.config = config if config is not None else AIPoLConfig()
+        near = self.config.near_goal_config()
+        self.near_goal_: AIPoL | None = None if near is None else AIPoL(near)
+        self.q_ = None
         self._env: control.Environment | None = None
         self._model: TransitionModel | None = None
         self._planner: Planner | None = None
         self._switch: NearGoalSwitch | None = None
+        self._pseudo_value: Scorer | None = None  # set_pseudo_value's replacement of U
+        self._fitted = False
 
     @classmethod
     def for_domain(cls, domain: str, model_free: bool = False, **overrides: Any) -> AIPoL:
@@ -190,35 +183,33 @@ class AIPoL:
         self.actions_ = task_actions(env)
         spec = env.action_spec()
         self.action_features_ = action_features(self.actions_, spec.minimum, spec.maximum)
-
         with self._timed("counter_demonstrations"):
-            # The CDs may run in a damped copy of the physics (issue 16); pi_U plans in env's.
-            self.counter_demonstrations_ = counter_demonstrations(
-                dissipation.cd_environment(env, cfg), cfg.n_cds * cfg.u_ensemble, cfg.cd_length,
-                cfg.cd_start, cfg.cd_controller, seed=cd_seed,
-            )
-            if cfg.cd_cut:
-                self.counter_demonstrations_ = dissipation.informative_parts(
-                    env, self.counter_demonstrations_
-                )
+            self.counter_demonstrations_ = cd_stage.generate(
+                env, cfg.cd, cfg.cd.n_cds * cfg.u.ensemble, cd_seed)
         with self._timed("u"):
-            self._fit_u(env, u_seed)
+            members = cd_stage.members(self.counter_demonstrations_, cfg.cd, env.task)
+            self.features_ = StateFeatures.for_task(
+                env.task, np.concatenate([np.concatenate(cds) for cds in members]), cfg.u.units)
+            self.u_members_, self.u_scales_ = u_stage.fit_u(
+                members, self.features_, cfg.cd.ranking, cfg.u, u_seed)
+            self.u_ = self.u_members_[0]
         self.noise_ = None
         if cfg.model_free:
             with self._timed("q"):
-                self._fit_q(env, trace_seed, q_seed)
+                self.q_, self.q_constraints_available_ = q_stage.fit_q(
+                    env, cfg.q, self._fitted_u(), self.features_, self.actions_,
+                    self.action_features_, trace_seed, q_seed)
         else:
-            self.noise_ = noise_draws(env, cfg.noise_samples, noise_horizon(cfg), noise_seed)
-        self.near_goal_ = None
-        if cfg.near_goal is not None:
+            self.noise_ = noise_draws(env, cfg.planner.noise_samples, cfg.planner.horizon(),
+                                      noise_seed)
+        if self.near_goal_ is not None:
             with self._timed("near_goal"):
-                self.near_goal_ = AIPoL(cfg.near_goal_config()).fit(env, seed=near_seed)
+                self.near_goal_.fit(env, seed=near_seed)
         self.fit_seconds_["total"] = time.perf_counter() - started
-
         self.task_signature_ = persistence.task_signature(env)
+        self._fitted = True
         self._build_policy(env.task)
-        self.bind(env)
-        return self
+        return self.bind(env)
 
     @contextlib.contextmanager
     def _timed(self, stage: str) -> Iterator[None]:
@@ -226,133 +217,28 @@ class AIPoL:
         yield
         self.fit_seconds_[stage] = time.perf_counter() - started
 
-    def _ranker(self, part: str, seed: int) -> Ranker:
-        """An unfitted ranker of U (``part`` 'u') or Q ('q') with the config's parameters."""
-        cfg = self.config
-        return ranker_class(cfg.ranker)(
-            C=getattr(cfg, f"{part}_C"), gamma=getattr(cfg, f"{part}_gamma"),
-            kernel=ranker_kernel(getattr(cfg, f"{part}_features")), random_state=seed,
-        )
-
-    def _mapped(self, part: str, rows: np.ndarray) -> np.ndarray:
-        mapping = feature_map(getattr(self.config, f"{part}_features"), rows.shape[1])
-        return rows if mapping is None else mapping(rows)
-
-    def _fit_u(self, env: control.Environment, u_seed: int) -> None:
-        """U by the ranker on the CD states, ranked by Eq. 3 (Alg. 1; Eq. 4); with
-        ``u_ensemble`` > 1, one ranker per ``n_cds`` CDs."""
-        cfg = self.config
-        members = self._member_cds(env)
-        self.features_ = StateFeatures.for_task(
-            env.task, np.concatenate([np.concatenate(cds) for cds in members]), cfg.feature_units
-        )
-        # The first ranker keeps the seed of the one ranker of u_ensemble=1.
-        seeds = [u_seed] + [int(s) for s in np.random.SeedSequence(u_seed).generate_state(
-            len(members) - 1)]
-        self.u_members_, scales = [], []
-        for demonstrations, seed in zip(members, seeds, strict=True):
-            check_spread(demonstrations, self.features_)
-            ranks, groups = cd_ranks(demonstrations, cfg.cd_ranking)
-            rows = self._mapped("u", self.features_(np.concatenate(demonstrations)))
-            ranker = self._ranker("u", seed).fit(rows, ranks, groups)
-            self.u_members_.append(ranker)
-            if len(members) > 1:  # one ranker's scores need no common unit
-                scales.append(float(np.std(ranker.scorer()(rows))) or 1.0)
-        self.u_ = self.u_members_[0]
-        self.u_scales_ = np.array(scales) if scales else None
-
-    def _member_cds(self, env: control.Environment) -> list[list[np.ndarray]]:
-        """The CD observations of each of U's rankers, each CD mirrored after them with
-        ``cd_mirror`` (the task's state symmetry)."""
-        cfg = self.config
-        observations = [cd.observations for cd in self.counter_demonstrations_]
-        mirrors = observation_symmetries(env.task) if cfg.cd_mirror else ()
-        members = []
-        for first in range(0, len(observations), cfg.n_cds):
-            demonstrations = observations[first:first + cfg.n_cds]
-            demonstrations = demonstrations + [cd * signs for signs in mirrors
-                                               for cd in demonstrations]
-            members.append(demonstrations)
-        return members
-
-    def _fit_q(self, env: control.Environment, trace_seed: int, q_seed: int) -> None:
-        """Q from random-controller traces: Eq. 9-13 constraints, then the ranker (Alg. 2)."""
-        cfg = self.config
-        try:
-            model = model_for(env)
-        except ValueError:  # a task without the suite's model surface: step the env itself
-            model = None
-        # With q_tail, each trace is q_horizon random actions then q_tail neutral ones, and
-        # Eq. 13 reads U at its end.
-        period = cfg.q_horizon + cfg.q_tail
-        episodes = random_trajectories(
-            env, cfg.q_transitions, cfg.q_episode_length, cfg.q_start, trace_seed, model,
-            decide=cfg.q_horizon, coast=cfg.q_tail,
-        )
-        if model is not None:
-            model.close()
-        traces = triplets(episodes, period, env.task, stride=period if cfg.q_tail else 1)
-        constraints = q_constraints(
-            traces, self._value("u"), self.features_, cfg.eta, cfg.q_constraints,
-            np.random.default_rng(q_seed),
-        )
-        if not len(constraints.pairs):
-            raise ValueError(
-                f"No Q constraint passed Eq. 12-13 among {len(traces.actions)} traces; raise "
-                f"eta (now {cfg.eta}) or q_transitions (now {cfg.q_transitions})."
-            )
-        if cfg.q_mirror:
-            signs = observation_symmetry(env.task)
-            constraints = mirror_constraints(constraints, signs, self.actions_)
-        self.q_constraints_available_ = constraints.available
-        if constraints.available < cfg.q_constraints:
-            warnings.warn(
-                f"Only {constraints.available} of the {cfg.q_constraints} Q constraints asked "
-                f"for passed Eq. 12-13; Q is fitted on those. Raise q_transitions (now "
-                f"{cfg.q_transitions}) or eta (now {cfg.eta}) for more.",
-                stacklevel=3,
-            )
-        rows = q_rows(
-            self.features_, constraints.observations, constraints.actions, self.action_features_
-        )
-        self.q_ = self._ranker("q", q_seed).fit_pairs(self._mapped("q", rows), constraints.pairs)
-
-    def _value(self, part: str) -> Scorer:
-        """U (``part`` 'u', on state rows) or Q ('q', on (state, action) rows): the fitted
-        ranker's scorer after the config's feature map; U with ``u_ensemble`` > 1 is the mean
-        of its rankers, each in units of its scores' spread on its own CD states."""
-        dim = self.features_.dim + (self.action_features_.shape[1] if part == "q" else 0)
-        mapping = feature_map(getattr(self.config, f"{part}_features"), dim)
-        if part == "u" and len(self.u_members_) > 1:
-            scorer = MeanScorer([ranker.scorer() for ranker in self.u_members_], self.u_scales_)
-        else:
-            scorer = getattr(self, f"{part}_").scorer()
-        return scorer if mapping is None else MappedScorer(mapping, scorer)
+    def _fitted_u(self) -> Scorer:
+        return u_stage.u_value(self.config.u, self.features_.dim, self.u_members_,
+                               self.u_scales_)
 
     def _build_policy(self, task) -> None:
         """The scorers the agent acts on, from its fitted rankers and CDs (``task``: the task
         they were fitted on, for its mirror symmetry)."""
-        self._u_scorer = self._value("u")
-        self._pseudo_value = None  # set_pseudo_value's replacement of U, if any
-        if self.config.u_unknown:
-            # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
-            self._u_scorer = dissipation.KnownRegionScorer(
-                self._u_scorer, self.features_(self._known_observations(task)),
-                self.config.u_unknown,
-            )
-        self._fitted_u_scorer = self._u_scorer
-        if self.config.model_free:
-            self._q_policy = QGreedyPolicy(self._value("q"), self.features_, self.action_features_)
-        if getattr(self, "near_goal_", None) is not None:  # built already (fit, load)
+        cfg = self.config
+        known = cd_stage.known_observations(self.counter_demonstrations_, cfg.cd, task) if (
+            cfg.u.unknown) else None
+        # The CD feature rows come from the CDs themselves, so a loaded agent rebuilds it.
+        self._fitted_u_scorer = u_stage.known_region(
+            self._fitted_u(), cfg.u, None if known is None else self.features_(known))
+        self._u_scorer = self._fitted_u_scorer
+        self._pseudo_value = None
+        if cfg.model_free:
+            dim = self.features_.dim + self.action_features_.shape[1]
+            self._q_policy = q_stage.QGreedyPolicy(
+                q_stage.q_value(cfg.q, dim, self.q_), self.features_, self.action_features_)
+        if self.near_goal_ is not None:
+            self.near_goal_._build_policy(task)
             self._set_near_region()
-
-    def _known_observations(self, task) -> np.ndarray:
-        """The CD states U was fitted on: with ``cd_mirror``, their mirror images too (U is
-        as known at a state's mirror as at the state)."""
-        observations = [cd.observations for cd in self.counter_demonstrations_]
-        mirrors = observation_symmetries(task) if self.config.cd_mirror else ()
-        return np.concatenate(observations + [o * signs for signs in mirrors
-                                              for o in observations])
 
     def _set_near_region(self) -> None:
         """Where the near-goal agent acts: its U (the one it plans on) at least the threshold
@@ -364,8 +250,7 @@ class AIPoL:
             return scorer(features(observations))
 
         self._near_threshold = near_goal_threshold(
-            value, near.counter_demonstrations_, self.config.near_goal_steps
-        )
+            value, near.counter_demonstrations_, self.config.near_goal.steps)
         self._near_region = near_goal_region(value, self._near_threshold)
 
     # Acting --------------------------------------------------------------------------------
@@ -374,7 +259,7 @@ class AIPoL:
         """Acts in ``env`` from now on (a dm_control env, or a gymnasium ``SuiteEnv``).
 
         The model-based policy plans through ``env``'s transition model, with the planner
-        ``config.planner`` (`aipol_mj.aipol.planners`). Raises a ValueError if ``env`` is not
+        ``config.planner`` (`aipol_mj.aipol.planning.registry`). Raises a ValueError if ``env`` is not
         the task the agent was fitted for.
         """
         self._check_fitted()
@@ -386,11 +271,11 @@ class AIPoL:
             if self._model is not None:
                 self._model.close()
             self._model = model_for(env, nthread=1)
-            near = getattr(self, "near_goal_", None)
+            near = self.near_goal_
             region = None if near is None else self._near_region
             self._planner = build_planner(
-                self.config, self._model, self._u_scorer, self.features_, self.actions_,
-                self.noise_, region,
+                self.config.planner, self._model, self._u_scorer, self.features_,
+                self.actions_, self.noise_, region,
             )
             if near is not None:
                 if near.env is not env:  # fit already bound it to this env
@@ -427,7 +312,7 @@ class AIPoL:
             value = RandomTies(value, seed)
         self._pseudo_value = value
         self._u_scorer = self._fitted_u_scorer if value is None else value
-        if getattr(self, "near_goal_", None) is not None:
+        if self.near_goal_ is not None:
             self.near_goal_.set_pseudo_value(value)
             if not keep_region:
                 self._set_near_region()
@@ -447,20 +332,8 @@ class AIPoL:
         return self._model
 
     def _observations(self, observations: Any) -> np.ndarray:
-        """``observations`` as a float array (..., obs_dim), or a ValueError naming the shape
-        expected (and refusing NaN and infinities, which no scorer ranks)."""
         obs_dim = sum(size for _, size in self.task_signature_["observation_layout"])
-        expected = f"flat observations of shape (..., {obs_dim})"
-        try:
-            array = np.asarray(observations, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"observations must be {expected} of numbers, got "
-                             f"{type(observations).__name__}.") from None
-        if array.ndim == 0 or array.shape[-1] != obs_dim:
-            raise ValueError(f"observations must be {expected}, got shape {array.shape}.")
-        if not np.isfinite(array).all():
-            raise ValueError(f"observations must be finite {expected}; got NaN or infinity.")
-        return array
+        return _flat_observations(observations, obs_dim)
 
     def pseudo_value(self, observations: np.ndarray) -> np.ndarray:
         """U of flat observations (..., obs_dim), shape (...): the U the agent acts on.
@@ -552,33 +425,10 @@ class AIPoL:
         return dm_environment(self._env)
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "u_"):
+        if not self._fitted:
             raise RuntimeError("This AIPoL agent is not fitted yet; call fit(env, seed) first.")
 
-    # Persistence ---------------------------------------------------------------------------
-
-    def _fitted_arrays(self) -> dict[str, np.ndarray]:
-        """Every fitted array, by its name in the file: `_ARRAYS`, then the parts' own, then
-        the near-goal agent's under ``near_goal/``."""
-        arrays = {name: getattr(self, attribute) for name, attribute in _ARRAYS.items()}
-        parts = {"feature": self.features_.to_arrays(),
-                 "cd": cds_to_arrays(self.counter_demonstrations_)}
-        arrays.update({f"{part}_{k}": v for part, named in parts.items() for k, v in named.items()})
-        near = getattr(self, "near_goal_", None)
-        if near is not None:
-            arrays.update({_NEAR + k: v for k, v in near._fitted_arrays().items()})
-        return {name: value for name, value in arrays.items() if value is not None}
-
-    def _rankers(self) -> dict[str, Ranker]:
-        """The fitted rankers by their name in the file (the near-goal agent's U: 'near_u')."""
-        rankers = dict(zip(_u_ranker_names(len(self.u_members_)), self.u_members_, strict=True))
-        if hasattr(self, "q_"):
-            rankers["q"] = self.q_
-        if getattr(self, "near_goal_", None) is not None:
-            # Every ranker of the near-goal agent's U ('near_u', 'near_u_1', ...).
-            rankers.update({f"near_{name}": ranker
-                            for name, ranker in self.near_goal_._rankers().items()})
-        return rankers
+    # Persistence (the file layout: aipol_mj.aipol.persistence) -----------------------------
 
     def save(self, path: str | Path) -> Path:
         """Writes the fitted agent to an ``.npz`` file (no pickles); returns its path.
@@ -587,7 +437,7 @@ class AIPoL:
         holds what `fit` learned, so it would reload as another agent.
         """
         self._check_fitted()
-        if getattr(self, "_pseudo_value", None) is not None:
+        if self._pseudo_value is not None:
             raise ValueError(
                 "This agent acts on a U given to set_pseudo_value, which an agent file cannot "
                 "hold (it keeps the fitted U); call set_pseudo_value(None) to save the fitted "
@@ -597,45 +447,10 @@ class AIPoL:
             "config": self.config.to_dict(),
             "task": self.task_signature_,
             "fit_seconds": self.fit_seconds_,
-            "q_constraints_available": getattr(self, "q_constraints_available_", None),
+            "q_constraints_available": vars(self).get("q_constraints_available_"),
         }
-        return persistence.write(path, metadata, self._fitted_arrays(), self._rankers())
-
-    @classmethod
-    def _restore(
-        cls, path, config: AIPoLConfig, task: dict, arrays: dict[str, np.ndarray], rankers: dict,
-        prefix: str = "",
-    ) -> AIPoL:
-        """An agent of ``config`` from a file's arrays and rankers (not yet bound); ``prefix``:
-        that of the rankers' names in the file (the near-goal agent's 'near_')."""
-        agent = cls(config)
-        agent.task_signature_ = task
-        for name, attribute in _ARRAYS.items():
-            setattr(agent, attribute, arrays.get(name))
-        parts = {part: {k[len(part) + 1:]: v for k, v in arrays.items()
-                        if k.startswith(f"{part}_")} for part in ("feature", "cd")}
-        obs_dim = sum(size for _, size in task["observation_layout"])
-        agent.features_ = persistence.checked(
-            path, StateFeatures.from_arrays, parts["feature"], obs_dim,
-            config.feature_units == "scaled",
-        )
-        agent.counter_demonstrations_ = persistence.checked(
-            path, cds_from_arrays, parts["cd"], obs_dim
-        )
-        names = _u_ranker_names(config.u_ensemble)
-        scales = agent.u_scales_
-        if any(name not in rankers for name in names) or (config.u_ensemble > 1) != (
-            scales is not None and scales.shape == (config.u_ensemble,)
-        ):
-            raise ValueError(f"{path} is an incomplete AIPoL agent file: u_ensemble="
-                             f"{config.u_ensemble} needs the rankers "
-                             f"{[prefix + name for name in names]} and, above 1, "
-                             "the array 'u_scales' of that length.")
-        agent.u_members_ = [rankers[name] for name in names]
-        agent.u_ = agent.u_members_[0]
-        if config.model_free:
-            agent.q_ = rankers["q"]
-        return agent
+        return persistence.write(path, metadata, persistence.agent_arrays(self),
+                                 persistence.agent_rankers(self))
 
     @classmethod
     def load(
@@ -659,23 +474,10 @@ class AIPoL:
             raise ValueError("Give AIPoL.load an env or the task_kwargs to build one, not both.")
         metadata, arrays, rankers = persistence.read(path)
         config = persistence.checked(path, AIPoLConfig.from_saved, metadata["config"])
-        agent = cls._restore(path, config, metadata["task"], arrays, rankers)
+        agent = persistence.restore(cls(config), path, metadata["task"], arrays, rankers)
         agent.fit_seconds_ = metadata["fit_seconds"]
         if metadata["q_constraints_available"] is not None:
             agent.q_constraints_available_ = int(metadata["q_constraints_available"])
-        agent.near_goal_ = None
-        if config.near_goal is not None:
-            if "near_u" not in rankers:
-                raise ValueError(f"{path} is an incomplete AIPoL agent file: a near-goal config "
-                                 "without the ranker 'near_u'.")
-            near_arrays = {k[len(_NEAR):]: v for k, v in arrays.items() if k.startswith(_NEAR)}
-            near_rankers = {k[len("near_"):]: v for k, v in rankers.items()
-                            if k.startswith("near_")}
-            agent.near_goal_ = cls._restore(
-                path, config.near_goal_config(), metadata["task"], near_arrays, near_rankers,
-                prefix="near_",
-            )
-            agent.near_goal_.fit_seconds_ = {}
         if env is None:
             env = persistence.load_env(agent.task_signature_, path, dict(task_kwargs or {}))
         env = dm_environment(env)
@@ -687,7 +489,8 @@ class AIPoL:
             _check_sizes(config, env)
         except ValueError as error:
             raise ValueError(f"{path} holds an agent this machine cannot run: {error}") from None
+        agent._fitted = True
         if agent.near_goal_ is not None:
-            agent.near_goal_._build_policy(env.task)
+            agent.near_goal_._fitted = True
         agent._build_policy(env.task)
         return agent.bind(env)

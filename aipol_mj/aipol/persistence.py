@@ -352,7 +352,9 @@ def _check_document(path: Path, document: dict, arrays: dict[str, np.ndarray]) -
     rankers = document.get("rankers")
     if not isinstance(rankers, dict) or "u" not in rankers:
         raise incomplete("no ranker 'u' (the pseudo-value U)")
-    if document["config"].get("model_free") is True and "q" not in rankers:
+    config = document["config"]
+    free = config.get("model_free") is True or isinstance(config.get("q"), dict)
+    if free and "q" not in rankers:
         raise incomplete("a model-free config without the ranker 'q'")
 
 
@@ -425,3 +427,84 @@ def load_env(
         arguments["time_limit"] = math.inf
     arguments.update(task_kwargs or {})
     return suite.load(signature["domain"], signature["task"], task_kwargs=arguments)
+
+
+# The agent's file layout -----------------------------------------------------------------
+
+#: Fitted arrays saved as they are: file name -> attribute (None where absent).
+ARRAYS = {"actions": "actions_", "action_features": "action_features_", "noise": "noise_",
+          "u_scales": "u_scales_"}
+NEAR = "near_goal/"  # prefix of the near-goal agent's arrays in the file
+
+
+def u_ranker_names(count: int) -> list[str]:
+    """The file's names of U's rankers (``u.ensemble`` of them): 'u', then 'u_1', ..."""
+    return ["u"] + [f"u_{k}" for k in range(1, count)]
+
+
+def agent_arrays(agent) -> dict[str, np.ndarray]:
+    """Every fitted array of ``agent``, by its name in the file: `ARRAYS`, then the parts'
+    own, then the near-goal agent's under ``near_goal/``."""
+    from aipol_mj.aipol.cd.counterdemo import cds_to_arrays
+
+    arrays = {name: vars(agent)[attribute] for name, attribute in ARRAYS.items()}
+    parts = {"feature": agent.features_.to_arrays(),
+             "cd": cds_to_arrays(agent.counter_demonstrations_)}
+    arrays.update({f"{part}_{k}": v for part, named in parts.items() for k, v in named.items()})
+    if agent.near_goal_ is not None:
+        arrays.update({NEAR + k: v for k, v in agent_arrays(agent.near_goal_).items()})
+    return {name: value for name, value in arrays.items() if value is not None}
+
+
+def agent_rankers(agent) -> dict[str, Ranker]:
+    """The fitted rankers of ``agent`` by their name in the file (the near-goal agent's U:
+    'near_u', 'near_u_1', ...)."""
+    rankers = dict(zip(u_ranker_names(len(agent.u_members_)), agent.u_members_, strict=True))
+    if agent.q_ is not None:
+        rankers["q"] = agent.q_
+    if agent.near_goal_ is not None:
+        rankers.update({f"near_{name}": ranker
+                        for name, ranker in agent_rankers(agent.near_goal_).items()})
+    return rankers
+
+
+def restore(agent, path, task: dict, arrays: dict[str, np.ndarray], rankers: dict,
+            prefix: str = ""):
+    """Fills the unfitted ``agent`` (of its config) from a file's arrays and rankers, its
+    near-goal agent's too (not yet bound); ``prefix``: that of the rankers' names in the
+    file (the near-goal agent's 'near_')."""
+    from aipol_mj.aipol.cd.counterdemo import cds_from_arrays
+    from aipol_mj.aipol.value.features import StateFeatures
+
+    config = agent.config
+    agent.task_signature_ = task
+    for name, attribute in ARRAYS.items():
+        setattr(agent, attribute, arrays.get(name))
+    parts = {part: {k[len(part) + 1:]: v for k, v in arrays.items()
+                    if k.startswith(f"{part}_")} for part in ("feature", "cd")}
+    obs_dim = sum(size for _, size in task["observation_layout"])
+    agent.features_ = checked(path, StateFeatures.from_arrays, parts["feature"], obs_dim,
+                              config.u.units == "scaled")
+    agent.counter_demonstrations_ = checked(path, cds_from_arrays, parts["cd"], obs_dim)
+    count = config.u.ensemble
+    names = u_ranker_names(count)
+    scales = agent.u_scales_
+    if any(name not in rankers for name in names) or (count > 1) != (
+        scales is not None and scales.shape == (count,)
+    ):
+        raise ValueError(f"{path} is an incomplete AIPoL agent file: u.ensemble={count} "
+                         f"needs the rankers {[prefix + name for name in names]} and, above "
+                         "1, the array 'u_scales' of that length.")
+    agent.u_members_ = [rankers[name] for name in names]
+    agent.u_ = agent.u_members_[0]
+    agent.q_ = rankers["q"] if config.model_free else None
+    if config.near_goal is not None:
+        if "near_u" not in rankers:
+            raise ValueError(f"{path} is an incomplete AIPoL agent file: a near-goal config "
+                             "without the ranker 'near_u'.")
+        restore(agent.near_goal_, path, task,
+                {k[len(NEAR):]: v for k, v in arrays.items() if k.startswith(NEAR)},
+                {k[len("near_"):]: v for k, v in rankers.items() if k.startswith("near_")},
+                prefix="near_")
+        agent.near_goal_.fit_seconds_ = {}
+    return agent

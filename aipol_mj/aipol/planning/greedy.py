@@ -1,4 +1,4 @@
-"""Greedy policies of AIPoL: pi_U through the known transition model, pi_Q without it.
+"""The greedy planner of AIPoL: pi_U through the known transition model (Eq. 5-6).
 
 Both score every candidate in one vectorised call to the ranking function (one
 ``decision_function`` call per decision) and break ties deterministically, so a policy is a
@@ -14,16 +14,12 @@ import itertools
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.planning.options import branch_horizon
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import seed_task
-
-
-def branch_horizon(lookahead: int, hold: int = 1, tail: int = 0) -> int:
-    """Control steps of one branch of `ValueGreedyPolicy`: l * L + T."""
-    return int(lookahead) * int(hold) + int(tail)
 
 
 def noise_draws(
@@ -219,30 +215,3 @@ class ValueGreedyPolicy:
         if self.neutral is not None and best[self.neutral]:
             return self.neutral
         return int(np.argmax(best))
-
-
-class QGreedyPolicy:
-    """pi_Q (Eq. 11): argmax_a Q(s, a), one ``decision_function`` call on all actions.
-
-    Args:
-      q: Q on (state, action) feature rows, e.g. a fitted RankSVM's ``decision_function``.
-      features: The observation-to-feature map of the state part.
-      action_features: (n_actions, action_dim) the action part of each action's row.
-    """
-
-    def __init__(self, q: Scorer, features: StateFeatures, action_features: np.ndarray) -> None:
-        self.q = q
-        self.features = features
-        self.action_features = np.asarray(action_features, dtype=float)
-        self.n_actions = len(self.action_features)
-        self._rows = np.empty((self.n_actions, features.dim + self.action_features.shape[1]))
-        self._rows[:, features.dim :] = self.action_features
-
-    def action_scores(self, observation: np.ndarray) -> np.ndarray:
-        rows = self._rows.copy()
-        rows[:, : self.features.dim] = self.features(np.asarray(observation, dtype=float))
-        return np.asarray(self.q(rows), dtype=float)
-
-    def __call__(self, observation: np.ndarray) -> int:
-        """The action index pi_Q(observation) for a flat observation."""
-        return int(np.argmax(self.action_scores(observation)))

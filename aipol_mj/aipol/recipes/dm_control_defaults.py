@@ -44,7 +44,7 @@ _SWING = dict(
 DM_CONTROL_DEFAULTS: dict[tuple[str, str], Mapping[str, Any]] = {
     ("cartpole", "balance"): _BALANCE,
     # The swing-up hands over to the balance recipe (with a 50-step tail) where that one's U
-    # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.near_goal); U
+    # is at least that of its CDs 45 steps from the target (aipol_mj.aipol.planning.near_goal); U
     # falls to its lowest CD score away from the CDs (u_unknown), so no plan drives the cart
     # off to where U extrapolates.
     ("cartpole", "swingup"): dict(

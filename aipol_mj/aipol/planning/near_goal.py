@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from aipol_mj.aipol.counterdemo import CounterDemonstration
-from aipol_mj.aipol.planning import Planner
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
+from aipol_mj.aipol.planning.protocol import Planner
 
 
 def near_goal_threshold(

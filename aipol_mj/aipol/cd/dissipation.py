@@ -22,7 +22,8 @@ import mujoco
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol.counterdemo import CounterDemonstration
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
+from aipol_mj.aipol.cd.options import DAMPING_MODES
 
 
 class _DampedEnvironment(control.Environment):
@@ -96,7 +97,6 @@ def added_damping(model, hinge: float = 0.0, slide: float = 0.0) -> np.ndarray:
     return added
 
 
-DAMPING_MODES = ("add", "floor", "add_below")
 
 
 def damped_copy(
@@ -167,14 +167,12 @@ class KnownRegionScorer:
         return weight * self.value(rows) + (1.0 - weight) * self.floor
 
 
-def cd_environment(env: control.Environment, config) -> control.Environment:
-    """The env the CDs of ``config`` run in: ``env``, or its `damped_copy` with the config's
-    ``cd_damping``, ``cd_slide_damping`` and ``cd_damping_mode``."""
-    hinge = getattr(config, "cd_damping", 0.0)
-    slide = getattr(config, "cd_slide_damping", 0.0)
-    if not (hinge or slide):
+def cd_environment(env: control.Environment, options) -> control.Environment:
+    """The env the CDs of ``options`` (`CDOptions`) run in: ``env``, or its `damped_copy`
+    with their ``damping``, ``slide_damping`` and ``damping_mode``."""
+    if not (options.damping or options.slide_damping):
         return env
-    return damped_copy(env, hinge, slide, getattr(config, "cd_damping_mode", "add"))
+    return damped_copy(env, options.damping, options.slide_damping, options.damping_mode)
 
 
 def informative_parts(

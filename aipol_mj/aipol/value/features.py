@@ -6,10 +6,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from aipol_mj.aipol.value.options import FEATURE_UNITS
 from aipol_mj.suite import protocol
-
-#: The units of the kernels' features (``AIPoLConfig.feature_units``).
-FEATURE_UNITS = ("scaled", "paper")
 
 
 class StateFeatures:

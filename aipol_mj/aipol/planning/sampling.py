@@ -1,6 +1,6 @@
 """A receding-horizon sampling planner on U: the pseudo-value as the terminal value of an MPC.
 
-The greedy planner (`aipol_mj.aipol.policies.ValueGreedyPolicy`) looks |A|^l branches of a
+The greedy planner (`aipol_mj.aipol.planning.greedy.ValueGreedyPolicy`) looks |A|^l branches of a
 few steps ahead. A swing-up takes several swings, which no such look-ahead sees. Here U is
 read at the end of long action sequences (as TD-MPC reads its learned value at the end of
 its plan): every ``replan`` control steps the planner samples sequences of held actions
@@ -21,21 +21,16 @@ seed and start give the same trajectory.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.planning import PlanningProblem
-from aipol_mj.aipol.policies import Scorer
+from aipol_mj.aipol.planning.options import SamplingOptions
+from aipol_mj.aipol.planning.protocol import PlanningProblem
+from aipol_mj.aipol.value.features import StateFeatures
+from aipol_mj.aipol.planning.greedy import Scorer
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite.common import SensorObservation
-
-METHODS = ("sampling", "cem")
-
-
-def _check_int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}.")
-    return int(value)
 
 
 class SamplingPolicy:
@@ -52,21 +47,11 @@ class SamplingPolicy:
       model: The transition model of the env the policy acts in.
       value: U on feature rows (B, dim) -> (B,).
       features: The observation-to-feature map U was fitted on.
-      sequences: Uniform random sequences per batch.
-      segments: Held segments per sequence.
-      segment_steps: Control steps each segment's action is held for; the horizon is
-        ``segments * segment_steps`` control steps.
-      replan: Control steps between replans (1 <= replan <= horizon).
-      mutations: Mutations of the warm start per batch (each changes one segment, and each
-        other with probability ``1 / segments``).
-      method: 'sampling' or 'cem' (see the module docstring).
-      iterations: Batches per replan for 'cem' (1 for 'sampling').
-      elites: Best sequences that update the 'cem' distribution.
-      along: Weight of the mean U at the segment ends, added to U at the end (0: the end only).
+      options: Its `SamplingOptions` (the defaults where None), with ``overrides`` (any
+        of their fields) merged in.
       region: Flat observations -> bool, states to reach (a near-goal agent's): a sequence
         that ends in it outscores any that does not, below the goal; None: U alone.
       initial_action: The action of the first plan (default: the neutral one, else 0).
-      seed: Seeds the sampler at every new episode.
     """
 
     def __init__(
@@ -74,40 +59,21 @@ class SamplingPolicy:
         model: TransitionModel,
         value: Scorer,
         features: StateFeatures,
-        sequences: int = 48,
-        segments: int = 8,
-        segment_steps: int = 6,
-        replan: int = 6,
-        mutations: int = 16,
-        method: str = "sampling",
-        iterations: int = 1,
-        elites: int = 8,
-        along: float = 0.0,
+        options: SamplingOptions | None = None,
         region=None,
         initial_action: int | None = None,
-        seed: int = 0,
+        **overrides,
     ) -> None:
-        self.sequences = _check_int("sequences", sequences, 1)
-        self.segments = _check_int("segments", segments, 1)
-        self.segment_steps = _check_int("segment_steps", segment_steps, 1)
-        self.horizon = self.segments * self.segment_steps
-        self.replan = _check_int("replan", replan, 1)
-        if self.replan > self.horizon:
-            raise ValueError(
-                f"replan must lie in [1, segments * segment_steps = {self.horizon}], got {replan}."
-            )
-        self.mutations = _check_int("mutations", mutations, 0)
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}.")
-        self.method = method
-        self.iterations = _check_int("iterations", iterations, 1)
-        if method != "cem" and self.iterations != 1:
-            raise ValueError(f"iterations={iterations!r} with method={method!r}: only 'cem' runs "
-                             "several batches per replan; leave iterations at 1.")
-        self.elites = _check_int("elites", elites, 1)
-        if isinstance(along, bool) or not (isinstance(along, (int, float)) and along >= 0):
-            raise ValueError(f"along must be a number >= 0, got {along!r}.")
-        self.along = float(along)
+        # The options are spelled once, in SamplingOptions, and merged here once.
+        try:
+            options = dataclasses.replace(options or SamplingOptions(), **overrides)
+        except TypeError as error:  # a name SamplingOptions does not have
+            raise ValueError(f"{error}; valid: "
+                             f"{[f.name for f in dataclasses.fields(SamplingOptions)]}.") from None
+        self.options = options
+        vars(self).update(options.to_dict())
+        self.horizon = options.horizon()
+        self.along = float(options.along)
         self.region = region
         self.model = model
         self.value = value
@@ -119,7 +85,6 @@ class SamplingPolicy:
         if not 0 <= int(initial_action) < self.n_actions:
             raise ValueError(f"initial_action must lie in [0, {self.n_actions - 1}].")
         self.initial_action = int(initial_action)
-        self.seed = int(seed)
         # Observations of every step are cheap with sensors; through the task's own
         # get_observation each costs a Python call, so only the end is read unless asked.
         self._all_steps = self.along > 0 or isinstance(model.observation_map, SensorObservation)
@@ -259,20 +224,8 @@ class SamplingPolicy:
     def from_problem(cls, problem: PlanningProblem) -> SamplingPolicy:
         """The planner of a `PlanningProblem` whose ``params`` hold this planner's options
         (``PLANNERS['sampling']``); the first plan holds the neutral action, else action 0."""
-        p = problem.params
         return cls(
-            problem.model,
-            problem.value,
-            problem.features,
-            sequences=p["sequences"],
-            segments=p["segments"],
-            segment_steps=p["segment_steps"],
-            replan=p["replan"],
-            mutations=p["mutations"],
-            method=p["method"],
-            iterations=p["iterations"],
-            along=p["along"],
-            region=problem.region if p["to_region"] else None,
+            problem.model, problem.value, problem.features, problem.options,
+            region=problem.region if problem.options.to_region else None,
             initial_action=problem.neutral if problem.neutral is not None else 0,
-            seed=p["seed"],
         )

@@ -11,7 +11,7 @@ import itertools
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol.counterdemo import CounterDemonstration, make_controller, run_controller
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration, make_controller, run_controller
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import (

@@ -17,8 +17,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from aipol_mj.aipol.counterdemo import CounterDemonstration
-from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite import protocol
 
