@@ -96,7 +96,7 @@ def make_env(seed: int = 0, seconds: float = 10.0) -> control.Environment:
 
 #: 10 CDs of 200 states from upright under the neutral action, each also added mirrored (the
 #: task's symmetry); a Gaussian RankSVM. Without the mirror, 5 of 6 seeds swing up (0-5).
-CONFIG = AIPoLConfig(n_cds=10, cd_length=200, u_C=1.0, u_gamma=5.0, cd_mirror=True)
+CONFIG = AIPoLConfig.from_flat(n_cds=10, cd_length=200, u_C=1.0, u_gamma=5.0, cd_mirror=True)
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, float]:

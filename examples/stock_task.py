@@ -23,7 +23,7 @@ def main(argv=None) -> dict[str, float]:
     stock = dm_suite.load("reacher", "easy", task_kwargs={"random": args.seed})
     env = AIPoLTask.from_env(stock, target=reacher_on_target, features=("to_target", "velocity"))
     print("bounds estimated:", env.task.estimated_bounds)
-    config = AIPoLConfig(n_cds=10, cd_length=200, cd_controller="random", u_C=1.0,
+    config = AIPoLConfig.from_flat(n_cds=10, cd_length=200, cd_controller="random", u_C=1.0,
                          u_features="quadratic", planner="sampling")
     returns = {}
     for name, value in (("aipol", None), ("control", constant_pseudo_value)):

@@ -224,7 +224,7 @@ def test_truncated_altered_or_foreign_files_are_refused(car, tmp_path):
 
 def test_bad_input_names_what_is_wrong():
     with pytest.raises(ValueError, match="no start 'random'; valid: 'default', 'target'"):
-        AIPoL(AIPoLConfig(cd_start="random")).fit(_env("mountain_car"))
+        AIPoL(AIPoLConfig.from_flat(cd_start="random")).fit(_env("mountain_car"))
     with pytest.raises(ValueError, match="cd_length must be an integer >= 2"):
         AIPoL.for_domain("mountain_car", cd_length=1)
     with pytest.raises(ValueError, match="no start 'random'"):

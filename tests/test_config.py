@@ -4,7 +4,9 @@ import dataclasses
 
 import pytest
 
-from aipol_mj.aipol.config import DEVIATIONS, Q_FIELDS, TABLE_1, AIPoLConfig
+from aipol_mj.aipol import AIPoLConfig
+from aipol_mj.aipol.flat import FLAT, Q_FIELDS
+from aipol_mj.aipol.recipes import DEVIATIONS, TABLE_1
 
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))
@@ -15,15 +17,16 @@ def test_defaults_are_table_1_except_the_documented_deviations(domain):
     for model_free in (False, True):
         config = AIPoLConfig.for_domain(domain, model_free=model_free)
         paper = AIPoLConfig.for_domain(domain, paper=True, model_free=model_free)
-        every = {f.name for f in dataclasses.fields(config)}
+        every = set(FLAT)
         read = set(Q_FIELDS) if model_free else every - set(Q_FIELDS)
+        config, paper = config.to_flat(), paper.to_flat()
         for name, value in TABLE_1[domain].items():
             if name in read:
-                assert getattr(paper, name) == value
+                assert paper[name] == value
                 if name not in DEVIATIONS[domain]:
-                    assert getattr(config, name) == value, name
-        names = [f.name for f in dataclasses.fields(config) if f.name in read]
-        differing |= {name for name in names if getattr(config, name) != getattr(paper, name)}
+                    assert config[name] == value, name
+        names = [name for name in FLAT if name in read]
+        differing |= {name for name in names if config[name] != paper[name]}
     assert differing == set(DEVIATIONS[domain])
 
 
@@ -75,7 +78,7 @@ def test_overrides_and_round_trip():
 )
 def test_out_of_range_values_are_refused(field, value, message):
     with pytest.raises(ValueError, match=message):
-        AIPoLConfig(**{field: value})
+        AIPoLConfig.from_flat(**{field: value})
 
 
 def test_dm_control_defaults_need_their_task():
@@ -101,8 +104,8 @@ def test_a_domain_record_holds_values_for_the_model_free_agent_alone():
 def test_from_record_lets_the_records_ignored_fields_yield_to_the_overrides():
     record = {"lookahead": 2, "tail": 3, "tail_top": 1}
     config = AIPoLConfig.from_record(record, planner="sampling")
-    assert (config.planner, config.lookahead, config.tail) == ("sampling", 1, 0)
-    assert AIPoLConfig.from_record(record) == AIPoLConfig(**record)
+    assert (config.planner_name, config.lookahead, config.tail) == ("sampling", 1, 0)
+    assert AIPoLConfig.from_record(record) == AIPoLConfig.from_flat(**record)
     with pytest.raises(ValueError, match="Unknown AIPoLConfig fields"):
         AIPoLConfig.from_record({"lookahed": 2})
     assert AIPoLConfig.from_record(record, tail=0).tail_top == 0  # the record's yields
@@ -111,7 +114,7 @@ def test_from_record_lets_the_records_ignored_fields_yield_to_the_overrides():
 
 
 def test_a_task_rule_applies_below_its_threshold_only(monkeypatch):
-    from aipol_mj.aipol import config as config_module
+    from aipol_mj.aipol.recipes import defaults as config_module
 
     record = config_module.DEFAULTS["pendulum"]
     rule = config_module.TaskRule("friction", 0.5, {"tail": 7}, why="a test")
@@ -153,7 +156,7 @@ def test_the_bicycle_takes_more_cds_a_longer_tail_and_an_ensemble_below_its_rule
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))
 def test_every_task_rule_gives_its_reason_and_builds(domain):
-    from aipol_mj.aipol.config import DEFAULTS
+    from aipol_mj.aipol.recipes import DEFAULTS
 
     for rule in DEFAULTS[domain].task_rules:
         assert rule.why

@@ -15,7 +15,7 @@ import pytest
 from aipol_mj import cli, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol import agent as agent_module
-from aipol_mj.aipol.recipes.dm_control.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.baselines.sarsa import SarsaConfig
 from aipol_mj.baselines.tile_coding import TileCoder
 
@@ -41,7 +41,7 @@ def _no_work(*args, **kwargs):
 def small_machine(monkeypatch):
     """A machine of 8 GiB, and training that fails if it starts."""
     monkeypatch.setattr(agent_module, "_memory_limit", lambda: 8 << 30)
-    monkeypatch.setattr(agent_module, "counter_demonstrations", _no_work)
+    monkeypatch.setattr(agent_module.cd_stage, "generate", _no_work)
 
 
 # Item 3, and the stage-packages issue: nothing outside a config changes it -------------------
@@ -49,7 +49,7 @@ def small_machine(monkeypatch):
 
 def test_the_callers_dict_cannot_change_a_frozen_config():
     options = {"sequences": 4}
-    config = AIPoLConfig(planner="sampling", planner_options=options)
+    config = AIPoLConfig.from_flat(planner="sampling", planner_options=options)
     options["to_region"] = True
     assert "to_region" not in config.planner_options
     assert config.planner_options["sequences"] == 4  # still read as a dict
@@ -58,7 +58,7 @@ def test_the_callers_dict_cannot_change_a_frozen_config():
 
 
 def test_a_config_cannot_be_changed_after_construction():
-    config = AIPoLConfig(planner="sampling", planner_options={"sequences": 4},
+    config = AIPoLConfig.from_flat(planner="sampling", planner_options={"sequences": 4},
                          near_goal={"n_cds": 2})
     with pytest.raises(TypeError):
         config.planner_options["bogus"] = 1
@@ -100,7 +100,7 @@ def test_numpy_scalars_become_python_ones_and_to_dict_is_json():
 
 
 def test_numpy_scalars_inside_near_goal_are_plain_too():
-    config = AIPoLConfig(near_goal={"n_cds": np.int64(2), "u_C": np.float64(0.5)})
+    config = AIPoLConfig.from_flat(near_goal={"n_cds": np.int64(2), "u_C": np.float64(0.5)})
     assert [type(v) for v in config.near_goal.values()] == [int, float]
     json.dumps(config.to_dict())
 
@@ -135,14 +135,14 @@ def test_a_config_cannot_change_the_module_defaults():
 )
 def test_near_goal_is_validated_as_a_top_level_config(near_goal, message):
     with pytest.raises(ValueError, match=message):
-        AIPoLConfig(near_goal=near_goal)
+        AIPoLConfig.from_flat(near_goal=near_goal)
     top = {k: v for k, v in near_goal.items()}
     with pytest.raises(ValueError):  # the top-level config refuses each of them too
-        AIPoLConfig(**top)
+        AIPoLConfig.from_flat(**top)
 
 
 def test_a_near_goal_that_is_valid_keeps_every_value():
-    config = AIPoLConfig(near_goal={"lookahead": 2, "tail": 5, "tail_top": 3})
+    config = AIPoLConfig.from_flat(near_goal={"lookahead": 2, "tail": 5, "tail_top": 3})
     assert config.near_goal_config().tail_top == 3
 
 
@@ -177,14 +177,14 @@ def test_an_agent_files_config_is_read_as_it_acted():
     free = AIPoLConfig.from_saved({"model_free": True, "tail": 10, "q_gamma": 0.03})
     assert (free.q_tail, free.tail, free.q_gamma) == (10, 0, 0.03)
     # A near_goal written by 7bfa6f4 held fields its agent ignored: read as it acted.
-    near = AIPoLConfig.from_saved({**AIPoLConfig().to_dict(),
+    near = AIPoLConfig.from_saved({**AIPoLConfig.from_flat().to_flat(),
                                    "near_goal": {"lookahead": 2, "tail_top": 3, "n_cds": 2}})
     assert near.near_goal == {"lookahead": 2, "n_cds": 2}
     # A current file is read exactly.
     config = AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
     assert AIPoLConfig.from_saved(config.to_dict()) == config
     with pytest.raises(ValueError, match="q_C must be a finite number > 0"):
-        AIPoLConfig.from_saved({**AIPoLConfig().to_dict(), "q_C": -1.0})
+        AIPoLConfig.from_saved({**AIPoLConfig.from_flat().to_flat(), "q_C": -1.0})
 
 
 # Item 9, and the stage-packages issue: options the planner would ignore -----------------------
@@ -193,8 +193,8 @@ def test_an_agent_files_config_is_read_as_it_acted():
 @pytest.mark.parametrize("options", [{"method": "sampling", "iterations": 5}, {"iterations": 5}])
 def test_iterations_beside_the_sampling_method_is_refused(options):
     with pytest.raises(ValueError, match="iterations=5 with method='sampling'"):
-        AIPoLConfig(planner="sampling", planner_options=options)
-    cem = AIPoLConfig(planner="sampling", planner_options={**options, "method": "cem"})
+        AIPoLConfig.from_flat(planner="sampling", planner_options=options)
+    cem = AIPoLConfig.from_flat(planner="sampling", planner_options={**options, "method": "cem"})
     assert cem.planner_options["iterations"] == 5
 
 
@@ -202,12 +202,12 @@ def test_iterations_beside_the_sampling_method_is_refused(options):
 
 
 def test_tail_top_beyond_the_continuations_is_refused_before_work(monkeypatch):
-    monkeypatch.setattr(agent_module, "counter_demonstrations", _no_work)
+    monkeypatch.setattr(agent_module.cd_stage, "generate", _no_work)
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
-    config = AIPoLConfig(lookahead=2, tail=3, tail_top=100)  # 3 actions: 3 continuations
+    config = AIPoLConfig.from_flat(lookahead=2, tail=3, tail_top=100)  # 3 actions: 3 continuations
     with pytest.raises(ValueError, match=r"tail_top must lie in \[0, 3\] on this task"):
         AIPoL(config).fit(env)
-    near = AIPoLConfig(near_goal={"lookahead": 2, "tail": 3, "tail_top": 4})
+    near = AIPoLConfig.from_flat(near_goal={"lookahead": 2, "tail": 3, "tail_top": 4})
     with pytest.raises(ValueError, match=r"near_goal tail_top must lie in \[0, 3\]"):
         AIPoL(near).fit(env)
 
@@ -222,7 +222,7 @@ def test_tail_top_beyond_the_continuations_is_refused_before_work(monkeypatch):
         (["--set", "tail=1000000000"], "tail=1000000000"),
         (["--set", "planner=sampling", "--set", 'planner_options={"sequences": 1000000000}'],
          "sequences=1000000000"),
-        (["--model-free", "--set", "q_transitions=1000000000"], "q_transitions=1000000000"),
+        (["--model-free", "--set", "q_transitions=1000000000"], "q.transitions=1000000000"),
     ],
 )
 def test_train_refuses_what_memory_cannot_hold_before_work(tmp_path, small_machine, overrides,
@@ -241,21 +241,21 @@ def _part(config, what, *sizes):
 
 def test_the_estimate_scales_with_every_field():
     sizes = (2, 3, 0, 4)  # the mountain car's: obs_dim, actions, noise_dim, sub_steps
-    branches = _part(AIPoLConfig(), "branches", *sizes)
-    assert _part(AIPoLConfig(hold=1000), "branches", *sizes) == 1000 * branches
-    assert _part(AIPoLConfig(tail=999), "branches", *sizes) == 1000 * branches
-    assert _part(AIPoLConfig(lookahead=2), "branches", *sizes) == 6 * branches
-    sampling = AIPoLConfig(planner="sampling", planner_options={"sequences": 10**6})
+    branches = _part(AIPoLConfig.from_flat(), "branches", *sizes)
+    assert _part(AIPoLConfig.from_flat(hold=1000), "branches", *sizes) == 1000 * branches
+    assert _part(AIPoLConfig.from_flat(tail=999), "branches", *sizes) == 1000 * branches
+    assert _part(AIPoLConfig.from_flat(lookahead=2), "branches", *sizes) == 6 * branches
+    sampling = AIPoLConfig.from_flat(planner="sampling", planner_options={"sequences": 10**6})
     assert _part(sampling, "branches", *sizes) > 10**6 * 48 * 8
-    traces = _part(AIPoLConfig(model_free=True), "traces", *sizes)
-    many = _part(AIPoLConfig(model_free=True, q_transitions=3 * 10**6), "traces", *sizes)
+    traces = _part(AIPoLConfig.from_flat(model_free=True), "traces", *sizes)
+    many = _part(AIPoLConfig.from_flat(model_free=True, q_transitions=3 * 10**6), "traces", *sizes)
     assert many > 900 * traces
     # An episode is cut to the transitions asked for: 10^8 steps cost what 3,000 do.
-    long = _part(AIPoLConfig(model_free=True, q_episode_length=10**8), "traces", *sizes)
+    long = _part(AIPoLConfig.from_flat(model_free=True, q_episode_length=10**8), "traces", *sizes)
     assert traces / 2 < long < 2 * traces
-    assert (_part(AIPoLConfig(noise_samples=100), "noise", 2, 3, 1)
-            == 10 * _part(AIPoLConfig(noise_samples=10), "noise", 2, 3, 1))
-    near = AIPoLConfig(near_goal={"hold": 1000})
+    assert (_part(AIPoLConfig.from_flat(noise_samples=100), "noise", 2, 3, 1)
+            == 10 * _part(AIPoLConfig.from_flat(noise_samples=10), "noise", 2, 3, 1))
+    near = AIPoLConfig.from_flat(near_goal={"hold": 1000})
     assert _part(near, "near-goal agent's greedy planner's branches", *sizes) == 1000 * branches
     assert near.memory_estimate(*sizes) == sum(s for _, _, s in near.memory_parts(*sizes))
 
@@ -322,7 +322,7 @@ def test_a_huge_episode_length_collects_only_the_transitions_asked_for():
 
 def test_an_agent_file_this_machine_cannot_run_is_refused_at_load(tmp_path, monkeypatch):
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
-    config = AIPoLConfig(n_cds=1, cd_length=50, planner="sampling",
+    config = AIPoLConfig.from_flat(n_cds=1, cd_length=50, planner="sampling",
                          planner_options={"sequences": 2000})
     path = AIPoL(config).fit(env, seed=0).save(tmp_path / "agent.npz")
     # The machine that loads it is smaller than the one that wrote it.

@@ -121,7 +121,7 @@ def test_a_users_own_task_in_a_few_lines():
         env.step(env.task.actions[action])
         assert np.array_equal(flat_observation(env), expected)
 
-    config = AIPoLConfig(n_cds=1, cd_length=200, u_C=1.0, u_gamma=5.0, lookahead=1)
+    config = AIPoLConfig.from_flat(n_cds=1, cd_length=200, u_C=1.0, u_gamma=5.0, lookahead=1)
     agent = AIPoL(config).fit(env, seed=0)
     assert agent.counter_demonstrations_[0].observations[0][0] > 0.99  # started upright
     time_step = env.reset()
@@ -132,7 +132,7 @@ def test_a_users_own_task_in_a_few_lines():
 
 def test_an_agent_on_a_dm_control_task_saves_and_loads(tmp_path):
     env = suite.load("dm_control/pendulum", "swingup", task_kwargs={"random": 0})
-    config = AIPoLConfig(n_cds=1, cd_length=50, u_C=1.0, u_gamma=5.0, lookahead=1)
+    config = AIPoLConfig.from_flat(n_cds=1, cd_length=50, u_C=1.0, u_gamma=5.0, lookahead=1)
     agent = AIPoL(config).fit(env, seed=0)
     loaded = AIPoL.load(agent.save(tmp_path / "pendulum.npz"))
     assert loaded.env.task.name == ("dm_control/pendulum", "swingup")

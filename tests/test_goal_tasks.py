@@ -112,7 +112,7 @@ def test_the_estimate_leaves_the_env_episodes_unchanged():
 
 def test_every_symmetry_is_mirrored_into_u():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
-    agent = AIPoL(AIPoLConfig(**_TINY, cd_mirror=True))
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, cd_mirror=True))
     members = agent._member_cds.__func__  # the CDs as fitted, each mirrored 3 times
     agent.fit(env, seed=0)
     assert len(members(agent, env)[0]) == 2 * 4
@@ -124,14 +124,14 @@ def test_every_symmetry_is_mirrored_into_u():
 def test_cds_that_never_leave_a_stable_goal_are_an_error_naming_the_fix(features):
     env = suite.load("dm_control/point_mass", "easy", target={"root_x": 0.0, "root_y": 0.0},
                      task_kwargs={"random": 0})
-    config = AIPoLConfig(n_cds=2, cd_length=20, u_features=features, u_C=1.0)
+    config = AIPoLConfig.from_flat(n_cds=2, cd_length=20, u_features=features, u_C=1.0)
     with pytest.raises(ValueError, match="never leave the target.*cd_controller='random'"):
         AIPoL(config).fit(env, seed=0)
 
 
 def test_mirroring_a_task_without_symmetry_fails_before_the_cds():
     env = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0})
-    agent = AIPoL(AIPoLConfig(**_TINY, cd_mirror=True))
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, cd_mirror=True))
     with pytest.raises(ValueError, match="cd_mirror=False, or declare one"):
         agent.fit(env, seed=0)
     assert not hasattr(agent, "counter_demonstrations_")
@@ -141,7 +141,7 @@ def test_mirroring_a_task_without_symmetry_fails_before_the_cds():
 
 def test_a_constant_u_greedy_control_returns_the_neutral_action_every_step():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
-    agent = AIPoL(AIPoLConfig(**_TINY, lookahead=2)).fit(env, seed=0)
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, lookahead=2)).fit(env, seed=0)
     agent.set_pseudo_value(_constant)
     neutral = neutral_action(env.task.actions)
     assert neutral != 0
@@ -156,7 +156,7 @@ def test_a_constant_u_greedy_control_returns_the_neutral_action_every_step():
 
 def test_random_ties_give_a_constant_u_control_that_moves():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
-    agent = AIPoL(AIPoLConfig(**_TINY)).fit(env, seed=0)
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY)).fit(env, seed=0)
     agent.set_pseudo_value(_constant, ties="random", seed=1)
     step, taken = env.reset(), set()
     for _ in range(10):
@@ -169,7 +169,7 @@ def test_random_ties_give_a_constant_u_control_that_moves():
 def test_the_pure_control_replaces_the_hand_over_region_too():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
     near = dict(_TINY)
-    agent = AIPoL(AIPoLConfig(**_TINY, near_goal=near, near_goal_steps=5)).fit(env, seed=0)
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, near_goal=near, near_goal_steps=5)).fit(env, seed=0)
     far = np.full((1, 4), 0.29)
     assert agent._near_threshold != 0.0  # the fitted U's
     agent.set_pseudo_value(_constant)
@@ -194,8 +194,8 @@ def test_the_product_action_set_is_capped_before_it_is_built():
 
 
 def test_memory_estimate_counts_the_greedy_branches():
-    small = AIPoLConfig(lookahead=1).memory_estimate(4, 729, 0)
-    large = AIPoLConfig(lookahead=3).memory_estimate(4, 729, 0)
+    small = AIPoLConfig.from_flat(lookahead=1).memory_estimate(4, 729, 0)
+    large = AIPoLConfig.from_flat(lookahead=3).memory_estimate(4, 729, 0)
     assert large - small >= 8 * 729**3 * 4
 
 

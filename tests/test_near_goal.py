@@ -44,7 +44,7 @@ def _actions(agent, env, steps=25):
 def test_the_near_goal_agent_is_fitted_with_its_own_config_and_bounded_by_its_cds(fitted):
     _, agent = fitted
     near = agent.near_goal_
-    assert near.config == AIPoLConfig(**_BALANCE)
+    assert near.config == AIPoLConfig.from_flat(**_BALANCE)
     assert len(near.counter_demonstrations_) == _BALANCE["n_cds"]
     at_step = [near.pseudo_value(cd.observations[10]) for cd in near.counter_demonstrations_]
     assert agent._near_threshold == pytest.approx(float(np.median(at_step)))
@@ -120,7 +120,7 @@ def test_a_file_without_the_near_goal_ranker_is_refused(fitted, tmp_path):
 )
 def test_bad_near_goal_configs_are_refused_by_name(values, words):
     with pytest.raises(ValueError, match=words):
-        AIPoLConfig(**values)
+        AIPoLConfig.from_flat(**values)
 
 
 def test_the_constant_u_control_replaces_every_u_the_agent_reads_where_the_near_one_acts_too(

@@ -134,14 +134,14 @@ def test_bad_arguments_raise(car, kwargs):
 )
 def test_config_checks_the_new_fields(overrides):
     with pytest.raises(ValueError):
-        AIPoLConfig(**overrides)
+        AIPoLConfig.from_flat(**overrides)
 
 
 def test_the_config_takes_the_sampling_planners_options():
-    config = AIPoLConfig(planner="sampling", planner_options={"segments": 12, "replan": 72})
+    config = AIPoLConfig.from_flat(planner="sampling", planner_options={"segments": 12, "replan": 72})
     assert config.planner_options == {"segments": 12, "replan": 72}
     assert AIPoLConfig.from_dict(config.to_dict()) == config
-    AIPoLConfig(planner="sampling", planner_options={"along": 0.0, "mutations": 0})
+    AIPoLConfig.from_flat(planner="sampling", planner_options={"along": 0.0, "mutations": 0})
 
 
 def test_the_agent_plans_by_sampling_and_keeps_it_in_its_file(tmp_path):

@@ -12,8 +12,9 @@ import pytest
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol.planning import registry as planner_registry
-from aipol_mj.aipol.config import DEFAULTS, DEVIATIONS, Q_FIELDS
-from aipol_mj.aipol.recipes.dm_control.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.aipol.flat import Q_FIELDS
+from aipol_mj.aipol.recipes import DEFAULTS, DEVIATIONS
+from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.params import Integer
 from aipol_mj.ranking import RANKERS, FittedState, register_ranker
 from aipol_mj.suite.dm_control_tasks import PREFIX, RECIPES
@@ -111,7 +112,7 @@ def test_a_second_ranker_plugs_in_by_one_entry_and_is_saved_and_loaded(
 
 def test_an_unregistered_ranker_is_refused():
     with pytest.raises(ValueError, match="ranker must be one of 'rank_svm', got 'forest'"):
-        AIPoLConfig(ranker="forest")
+        AIPoLConfig.from_flat(ranker="forest")
     with pytest.raises(ValueError, match="lacks fit_pairs"):
         register_ranker("half", type("Half", (), {"fit": lambda self: self}))
 
@@ -141,18 +142,18 @@ def fixed():
 
 def test_a_second_planner_plugs_in_by_one_entry(fixed):
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
-    config = AIPoLConfig(n_cds=1, cd_length=30, planner=fixed, planner_options={"action": 2})
+    config = AIPoLConfig.from_flat(n_cds=1, cd_length=30, planner=fixed, planner_options={"action": 2})
     agent = AIPoL(config).fit(env, seed=0)
     assert isinstance(agent._planner, FixedPlanner)
     assert agent.act_now() == 2
     with pytest.raises(ValueError, match="lookahead=2 with planner='fixed'"):
-        AIPoLConfig(planner=fixed, lookahead=2)
+        AIPoLConfig.from_flat(planner=fixed, lookahead=2)
     with pytest.raises(ValueError, match=r"planner_options \['depth'\].*valid: 'action'"):
-        AIPoLConfig(planner=fixed, planner_options={"depth": 3})
+        AIPoLConfig.from_flat(planner=fixed, planner_options={"depth": 3})
     with pytest.raises(ValueError, match="action must be an integer >= 0"):
-        AIPoLConfig(planner=fixed, planner_options={"action": -1})
+        AIPoLConfig.from_flat(planner=fixed, planner_options={"action": -1})
     with pytest.raises(ValueError, match=r"planner_options \['action'\].*valid: none"):
-        AIPoLConfig(planner_options={"action": 1})
+        AIPoLConfig.from_flat(planner_options={"action": 1})
 
 
 # The config -----------------------------------------------------------------------------------
@@ -175,7 +176,7 @@ def test_a_second_planner_plugs_in_by_one_entry(fixed):
 )
 def test_an_option_the_agent_would_ignore_is_refused_naming_both_fields(fields, named):
     with pytest.raises(ValueError) as caught:
-        AIPoLConfig(**fields)
+        AIPoLConfig.from_flat(**fields)
     for word in named:
         assert word in str(caught.value)
 
@@ -194,7 +195,7 @@ def test_every_domain_default_constructs(domain, task, paper, model_free):
     config = AIPoLConfig.for_domain(domain, task=task, paper=paper, model_free=model_free)
     assert AIPoLConfig.from_dict(config.to_dict()) == config
     ignored = [f for f in Q_FIELDS if not model_free]
-    default = AIPoLConfig()
+    default = AIPoLConfig.from_flat()
     assert all(getattr(config, f) == getattr(default, f) for f in ignored)
 
 
@@ -212,26 +213,27 @@ def test_the_two_tails_have_their_own_names():
 
 
 def test_a_dict_written_with_one_tail_is_read_as_it_acted():
-    old = AIPoLConfig().to_dict()
+    old = AIPoLConfig.from_flat().to_flat()
     del old["q_tail"], old["ranker"], old["planner"], old["planner_options"]
     free = AIPoLConfig.from_saved({**old, "model_free": True, "tail": 10, "tail_top": 1,
                                    "lookahead": 2, "q_horizon": 2})
     assert (free.q_tail, free.tail, free.tail_top, free.lookahead) == (10, 0, 0, 1)
     assert free.q_horizon == 2
     based = AIPoLConfig.from_saved({**old, "q_gamma": 0.03, "tail": 10})
-    assert (based.q_gamma, based.tail) == (AIPoLConfig().q_gamma, 10)
+    assert (based.q_gamma, based.tail) == (AIPoLConfig.from_flat().q_gamma, 10)
 
 
 @pytest.mark.parametrize("field", ["u_C", "u_gamma", "q_C", "q_gamma", "eta"])
 def test_python_ints_beyond_float_range_are_refused(field):
     with pytest.raises(ValueError, match=f"{field} must"):
-        AIPoLConfig(**{field: 10**400})
+        AIPoLConfig.from_flat(**{field: 10**400})
 
 
 def test_every_field_has_one_constraint():
-    from aipol_mj.aipol.config import CONSTRAINTS
+    from aipol_mj.aipol.flat import FLAT, constraints
+    CONSTRAINTS = constraints()
 
-    names = {f.name for f in dataclasses.fields(AIPoLConfig)}
+    names = set(FLAT)
     assert set(CONSTRAINTS) == names - {"planner_options"}
 
 

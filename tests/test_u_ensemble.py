@@ -111,9 +111,9 @@ def test_mean_scorer_and_the_config_refuse_bad_values():
     with pytest.raises(ValueError, match="finite and > 0"):
         MeanScorer([double, negate], [1.0, 0.0])
     with pytest.raises(ValueError, match="u_ensemble"):
-        AIPoLConfig(u_ensemble=0)
+        AIPoLConfig.from_flat(u_ensemble=0)
     # The CDs' part of the estimate (the first): the planner's does not scale with U.
-    small, large = (AIPoLConfig(n_cds=2, u_ensemble=k).memory_parts(4, 3, 0)[0][2]
+    small, large = (AIPoLConfig.from_flat(n_cds=2, u_ensemble=k).memory_parts(4, 3, 0)[0][2]
                     for k in (1, 3))
     assert large == 3 * small
 

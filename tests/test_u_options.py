@@ -20,11 +20,11 @@ def test_quadratic_map_lists_the_centred_monomials():
     with pytest.raises(ValueError, match="valid: 'rbf', 'quadratic'"):
         feature_map("cubic", 2)
     with pytest.raises(ValueError, match="u_features must be one of 'rbf', 'quadratic'"):
-        AIPoLConfig(u_features="cubic")
+        AIPoLConfig.from_flat(u_features="cubic")
     with pytest.raises(ValueError, match="cd_ranking must be one of 'within', 'steps_to_end'"):
-        AIPoLConfig(cd_ranking="all")
+        AIPoLConfig.from_flat(cd_ranking="all")
     with pytest.raises(ValueError, match="cd_mirror must be True or False"):
-        AIPoLConfig(cd_mirror=1)
+        AIPoLConfig.from_flat(cd_mirror=1)
 
 
 def _mirrored_runs(domain, task, start, mirror_start, actions, swap, steps=40):

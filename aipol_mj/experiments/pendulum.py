@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from aipol_mj import suite
-from aipol_mj.aipol.config import FEATURE_UNITS, AIPoLConfig
+from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.aipol.value.options import FEATURE_UNITS
 from aipol_mj.experiments.common import (
     aipol_config,
     check_values,

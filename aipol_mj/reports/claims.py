@@ -18,7 +18,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 from aipol_mj import experiments as ex
-from aipol_mj.aipol.config import TABLE_1, AIPoLConfig
+from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.aipol.recipes import TABLE_1
 from aipol_mj.reports.figures import BICYCLE_NAMES, format_number
 
 Rows = Sequence[Mapping[str, Any]]

@@ -2,7 +2,7 @@
 
 The task's half (its target, actions, bounds, symmetries and features:
 ``aipol_mj.suite.dm_control_tasks.RECIPES``) and the agent's (its config:
-``aipol_mj.aipol.recipes.dm_control.dm_control_defaults.DM_CONTROL_DEFAULTS``) stay where they were, under the
+``aipol_mj.aipol.recipes.dm_control_defaults.DM_CONTROL_DEFAULTS``) stay where they were, under the
 same keys, so ``suite.load`` and ``AIPoLConfig.for_domain`` are unchanged; `get` joins them::
 
     from aipol_mj.aipol import recipes
