@@ -289,7 +289,7 @@ def _pendulum_control(config: AIPoLConfig, runs: int) -> list[dict]:
     """The control: the same planner on a constant U, from the standard start."""
     from aipol_mj.experiments import pendulum
 
-    job = {"agent": config.to_dict(), "control": True}
+    job = {"agent": config.to_flat(), "control": True}
     return [pendulum.run(job, seed) for seed in range(runs)]
 
 
@@ -330,7 +330,7 @@ def _bicycle_trials(model: str, config: AIPoLConfig, runs: int, steps: int, cont
 
     from aipol_mj.experiments import bicycle_cds
 
-    job = {"steps": steps, "model": model, "control": control, "agent": config.to_dict()}
+    job = {"steps": steps, "model": model, "control": control, "agent": config.to_flat()}
     if jobs == 1:
         return [bicycle_cds.run(job, seed) for seed in range(runs)]
     return list(Parallel(n_jobs=jobs)(

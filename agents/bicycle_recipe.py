@@ -83,7 +83,7 @@ def recipe_config(name: str) -> dict:
     paper = overrides.pop("paper", False)
     defaults = overrides.pop("defaults", False)
     values = overrides if paper or defaults else {**BASE, **overrides}
-    return AIPoLConfig.for_domain("bicycle", paper=paper, **values).to_dict()
+    return AIPoLConfig.for_domain("bicycle", paper=paper, **values).to_flat()
 
 
 def build(names, runs: int, steps: int, models=bicycle_cds.MODELS) -> Experiment:

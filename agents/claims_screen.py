@@ -141,7 +141,7 @@ def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bo
             "time_limit": (steps + 1) * dt, "random": seed, "speed": speed})
         config = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed}, **overrides)
         return fit_and_evaluate(env, config, seed, steps, control)
-    agent = AIPoLConfig.for_domain("bicycle", **overrides).to_dict()
+    agent = AIPoLConfig.for_domain("bicycle", **overrides).to_flat()
     job = {"steps": steps, "model": model, "control": control, "agent": agent}
     return bicycle_cds.run(job, seed)
 

@@ -6,12 +6,8 @@ import pytest
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol.cd.counterdemo import CounterDemonstration, counter_demonstrations
-from aipol_mj.aipol.cd.dissipation import (
-    KnownRegionScorer,
-    added_damping,
-    damped_copy,
-    informative_part,
-)
+from aipol_mj.aipol.cd.dissipation import added_damping, damped_copy, informative_part
+from aipol_mj.aipol.value.known_region import KnownRegionScorer
 
 
 def _cartpole(seed=0, task="swingup"):

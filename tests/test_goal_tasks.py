@@ -7,7 +7,7 @@ import pytest
 from dm_control import suite as dm_suite
 
 from aipol_mj import suite
-from aipol_mj.aipol import AIPoL, AIPoLConfig, recipes
+from aipol_mj.aipol import AIPoL, AIPoLConfig, dm_control_recipes
 from aipol_mj.aipol.planning.greedy import ValueGreedyPolicy
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite import dm_control_tasks
@@ -202,11 +202,11 @@ def test_memory_estimate_counts_the_greedy_branches():
 # 9. Recipes as one object ---------------------------------------------------------------------
 
 def test_a_recipe_is_one_object_with_its_config_and_task_half():
-    recipe = recipes.get("dm_control/cartpole", "swingup")
+    recipe = dm_control_recipes.get("dm_control/cartpole", "swingup")
     assert recipe.config == AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
     assert recipe.symmetry == (-1.0, 1.0, -1.0, -1.0, -1.0)
     assert recipe.bounds[0][0] == -2.0 and recipe.actions is None
-    assert recipes.get("dm_control/cartpole", "balance").actions == ((-0.3,), (0.0,), (0.3,))
-    assert len(recipes.get("dm_control/point_mass", "easy").symmetries) == 3
+    assert dm_control_recipes.get("dm_control/cartpole", "balance").actions == ((-0.3,), (0.0,), (0.3,))
+    assert len(dm_control_recipes.get("dm_control/point_mass", "easy").symmetries) == 3
     with pytest.raises(ValueError, match="valid"):
-        recipes.get("dm_control/finger", "spin")
+        dm_control_recipes.get("dm_control/finger", "spin")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from aipol_mj import suite
-from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.aipol.planning.greedy import ValueGreedyPolicy, action_sequences
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.aipol.value.q import QGreedyPolicy
 from aipol_mj.model import Prediction, TransitionModel
 from aipol_mj.ranking import KernelScorer, RankSVM

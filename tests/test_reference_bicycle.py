@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from aipol_mj.aipol import AIPoL
-from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.cd.counterdemo import counter_demonstrations
+from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.evaluation import run_episode
 from aipol_mj.model import model_for
 from aipol_mj.reference import bicycle, load

@@ -7,8 +7,8 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.aipol.planning.sampling import SamplingPolicy
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.model import TransitionModel
 
 # The car's flat observation is (position, velocity); U below reads the velocity.

@@ -2,7 +2,6 @@
 constraints and cross-field check, and the lab notebook kept in docs/."""
 
 import ast
-import dataclasses
 import re
 from pathlib import Path
 
@@ -11,8 +10,8 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.planning import registry as planner_registry
 from aipol_mj.aipol.flat import Q_FIELDS
+from aipol_mj.aipol.planning import registry as planner_registry
 from aipol_mj.aipol.recipes import DEFAULTS, DEVIATIONS
 from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.params import Integer

@@ -5,8 +5,8 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
-from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.cd.counterdemo import observation_symmetry
+from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.value.feature_maps import QuadraticMap, feature_map
 from aipol_mj.model import TransitionModel
 

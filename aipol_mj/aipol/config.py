@@ -23,11 +23,11 @@ from typing import Any
 
 from aipol_mj.aipol import flat
 from aipol_mj.aipol.cd.options import CDOptions
-from aipol_mj.aipol.options import StageOptions, check_names
+from aipol_mj.aipol.options import NEAR_GOAL_STEPS, StageOptions, check_names
 from aipol_mj.aipol.planning.options import GreedyOptions, PlannerOptions, SamplingOptions
 from aipol_mj.aipol.planning.registry import planner_entry, planner_name
 from aipol_mj.aipol.value.options import QOptions, RankerOptions, UOptions
-from aipol_mj.params import Integer, plain
+from aipol_mj.params import plain
 
 __all__ = ["AIPoLConfig", "CDOptions", "GreedyOptions", "NearGoal", "QOptions",
            "RankerOptions", "SamplingOptions", "UOptions"]
@@ -280,7 +280,7 @@ class NearGoal(StageOptions):
 
     PREFIX = "near_goal."
     NESTED = {"config": AIPoLConfig}
-    CONSTRAINTS = {"steps": Integer(0)}
+    CONSTRAINTS = {"steps": NEAR_GOAL_STEPS}
 
     config: AIPoLConfig = AIPoLConfig()
     steps: int = 60

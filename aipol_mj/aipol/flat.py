@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from aipol_mj.aipol.cd.options import CDOptions
+from aipol_mj.aipol.options import NEAR_GOAL_STEPS
 from aipol_mj.aipol.planning.options import GreedyOptions
 from aipol_mj.aipol.planning.registry import PLANNERS, planner_entry
 from aipol_mj.aipol.value.options import QOptions, RankerOptions, UOptions
@@ -44,7 +45,7 @@ FLAT: dict[str, tuple[str, str]] = {
 _STAGES = {"cd": CDOptions, "u": UOptions, "q": QOptions, "planner": GreedyOptions}
 _SPECIAL = {"model_free": (False, Flag()), "planner": ("greedy", Options(lambda: tuple(PLANNERS))),
             "planner_options": ({}, None), "near_goal": (None, Fields("AIPoLConfig fields")),
-            "near_goal_steps": (60, None)}
+            "near_goal_steps": (60, NEAR_GOAL_STEPS)}
 
 
 def _leaf(stage: str, field: str) -> tuple[Any, Any]:
@@ -67,13 +68,9 @@ def default(name: str) -> Any:
 
 def constraints() -> dict[str, Any]:
     """One constraint per flat field (``planner_options`` aside: its planner checks it)."""
-    from aipol_mj.aipol.config import NearGoal
-
     table = {}
     for name, (stage, field) in FLAT.items():
-        if name == "near_goal_steps":
-            table[name] = NearGoal.CONSTRAINTS["steps"]
-        elif name in _SPECIAL:
+        if name in _SPECIAL:
             if _SPECIAL[name][1] is not None:
                 table[name] = _SPECIAL[name][1]
         else:

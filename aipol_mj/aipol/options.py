@@ -13,7 +13,10 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from aipol_mj.params import Constraint, check_table, plain
+from aipol_mj.params import Constraint, Integer, check_table, plain
+
+#: The near-goal agent's ``steps`` (`aipol_mj.aipol.config.NearGoal`; flat ``near_goal_steps``).
+NEAR_GOAL_STEPS = Integer(0)
 
 
 @dataclasses.dataclass(frozen=True)

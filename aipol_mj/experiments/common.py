@@ -58,7 +58,7 @@ def run_seeds(runs: Any) -> list[int]:
 
 def aipol_config(domain: str, **overrides: Any) -> dict[str, Any]:
     """The stored form of a domain's agent config: every field, so defaults enter the hash."""
-    return AIPoLConfig.for_domain(domain, **overrides).to_dict()
+    return AIPoLConfig.for_domain(domain, **overrides).to_flat()
 
 
 def group_records(records: Sequence[RunRecord], key: Callable[[dict], tuple]):

@@ -40,8 +40,8 @@ def build(friction: float, resolution: int, runs: int) -> Experiment:
     config = {
         "friction": friction,
         "resolution": resolution,
-        "model_based": AIPoLConfig.for_domain("mountain_car").to_dict(),
-        "model_free": AIPoLConfig.for_domain("mountain_car", model_free=True).to_dict(),
+        "model_based": AIPoLConfig.for_domain("mountain_car").to_flat(),
+        "model_free": AIPoLConfig.for_domain("mountain_car", model_free=True).to_flat(),
         "sarsa": dataclasses.asdict(SarsaConfig()),
     }
     return Experiment(NAME, run, [config], run_seeds(runs))

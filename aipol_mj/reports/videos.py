@@ -45,7 +45,7 @@ def video_key(domain: str, seed: int, seconds: float) -> dict[str, Any]:
         "task": VIDEO_DOMAINS[domain],
         "seed": seed,
         "seconds": float(seconds),
-        "agent": AIPoLConfig.for_domain(domain).to_dict(),
+        "agent": AIPoLConfig.for_domain(domain).to_flat(),
         "frame_size": list(FRAME_SIZE),
         "fps": control_fps / every,
         "aipol_mj": __version__,

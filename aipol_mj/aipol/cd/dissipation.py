@@ -3,15 +3,16 @@
 AIPoL assumes that a CD's states lose value with time (Eq. 3). Where the dynamics keep their
 energy (the frictionless car, the undamped pole) a CD left to the neutral controller comes
 back towards the goal, and its time order says little about value (the paper's Sec. 4.2 and
-5). Three remedies, each an ``AIPoLConfig`` option:
+5). Two remedies here, each a `CDOptions` field, and a third in the value stage:
 
 - `damped_copy` (``cd_damping``, ``cd_slide_damping``, ``cd_damping_mode``): the CDs run in a
   copy of the physics with added joint damping (or damping raised to a floor), so that a CD's
   time order follows the energy; the agent still plans in the true physics.
 - `informative_part` (``cd_cut``): an undamped CD cut at its first state farthest from its
   start, the only part of it ordered by value.
-- `KnownRegionScorer` (``u_unknown``): U falls to its lowest CD score far from every CD state,
-  so that a long planning horizon finds no reward in states no CD has shown.
+- ``aipol_mj.aipol.value.known_region.KnownRegionScorer`` (``u.unknown``): U falls to its
+  lowest CD score far from every CD state, so that a long planning horizon finds no reward in
+  states no CD has shown.
 """
 
 from __future__ import annotations
@@ -134,37 +135,6 @@ def informative_part(
     return dataclasses.replace(
         cd, observations=observations[:end], states=states, actions=cd.actions[: end - 1]
     )
-
-
-class KnownRegionScorer:
-    """U where the CDs have been, falling to their lowest score away from every CD state.
-
-    U'(x) = w(x) U(x) + (1 - w(x)) U_min, w(x) = exp(-gamma min_k ||x - z_k||^2), with z_k the
-    CD states' features and U_min the lowest U among them: a state no CD has shown scores no
-    better than the worst one a CD has.
-
-    Args:
-      value: U on feature rows.
-      known: (K, dim) feature rows of the CD states.
-      gamma: 1/sigma^2 of the weight, on the features' units.
-    """
-
-    def __init__(self, value, known: np.ndarray, gamma: float) -> None:
-        self.value = value
-        self.known = np.ascontiguousarray(known, dtype=float)
-        self.gamma = float(gamma)
-        self.floor = float(np.min(value(self.known)))
-        self._norms = np.einsum("ij,ij->i", self.known, self.known)
-
-    def nearest_sq(self, rows: np.ndarray) -> np.ndarray:
-        """Squared distance of each row to its nearest CD state."""
-        rows = np.asarray(rows, dtype=float)
-        squared = self._norms[None] - 2.0 * rows @ self.known.T
-        return np.maximum(squared.min(axis=1) + np.einsum("ij,ij->i", rows, rows), 0.0)
-
-    def __call__(self, rows: np.ndarray) -> np.ndarray:
-        weight = np.exp(-self.gamma * self.nearest_sq(rows))
-        return weight * self.value(rows) + (1.0 - weight) * self.floor
 
 
 def cd_environment(env: control.Environment, options) -> control.Environment:

@@ -25,10 +25,10 @@ import dataclasses
 
 import numpy as np
 
+from aipol_mj.aipol.planning.greedy import Scorer
 from aipol_mj.aipol.planning.options import SamplingOptions
 from aipol_mj.aipol.planning.protocol import PlanningProblem
 from aipol_mj.aipol.value.features import StateFeatures
-from aipol_mj.aipol.planning.greedy import Scorer
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite.common import SensorObservation
 

@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 
 from aipol_mj.aipol.cd.counterdemo import observation_symmetry
-from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.aipol.value.feature_maps import MappedScorer, feature_map
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.aipol.value.options import QOptions
 from aipol_mj.aipol.value.pseudo_q import mirror_constraints, q_constraints, q_rows, triplets
 from aipol_mj.aipol.value.traces import random_trajectories

@@ -9,6 +9,7 @@ import numpy as np
 from aipol_mj.aipol.cd.counterdemo import cd_ranks, check_spread
 from aipol_mj.aipol.value.feature_maps import MappedScorer, feature_map, ranker_kernel
 from aipol_mj.aipol.value.features import StateFeatures
+from aipol_mj.aipol.value.known_region import KnownRegionScorer
 from aipol_mj.aipol.value.options import QOptions, UOptions
 from aipol_mj.ranking import MeanScorer, Ranker, Scorer, ranker_class
 
@@ -63,6 +64,4 @@ def known_region(value: Scorer, options: UOptions, known_rows: np.ndarray) -> Sc
     ``value`` itself."""
     if not options.unknown:
         return value
-    from aipol_mj.aipol.cd.dissipation import KnownRegionScorer
-
     return KnownRegionScorer(value, known_rows, options.unknown)

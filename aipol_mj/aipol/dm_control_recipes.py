@@ -1,12 +1,13 @@
-"""A dm_control task's recipe as one object: the task's half and the agent's half together.
+"""A dm_control task's recipe as one object: the task's half and the agent's half together
+(above the config, which reads the recipes' records: ``aipol_mj.aipol.recipes``).
 
 The task's half (its target, actions, bounds, symmetries and features:
 ``aipol_mj.suite.dm_control_tasks.RECIPES``) and the agent's (its config:
 ``aipol_mj.aipol.recipes.dm_control_defaults.DM_CONTROL_DEFAULTS``) stay where they were, under the
 same keys, so ``suite.load`` and ``AIPoLConfig.for_domain`` are unchanged; `get` joins them::
 
-    from aipol_mj.aipol import recipes
-    recipe = recipes.get("dm_control/cartpole", "swingup")
+    from aipol_mj.aipol import dm_control_recipes
+    recipe = dm_control_recipes.get("dm_control/cartpole", "swingup")
     recipe.config, recipe.actions, recipe.bounds, recipe.symmetry, recipe.target
     env = recipe.load(task_kwargs={"random": 0})        # suite.load of the task
 """
