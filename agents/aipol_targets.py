@@ -274,7 +274,7 @@ def mountain_car(runs: int, jobs: int, report: dict) -> None:
     free_config = AIPoLConfig.for_domain("mountain_car", model_free=True)
     free = _trials("mountain_car", free_config, runs, {"friction": 0.01}, jobs=jobs)
     free_successes = sum(r["success"] for r in free["runs"])
-    _line(f"model-free, {free_config.q_constraints} constraints: runs reaching the goal",
+    _line(f"model-free, {free_config.q.constraints} constraints: runs reaching the goal",
           f"{free_successes} / {runs} (target >= {int(np.ceil(0.9 * runs))})")
     _line("model-free: mean steps (successful runs)",
           f"{np.mean([r['steps'] for r in free['runs'] if r['success']] or [np.nan]):.1f}")
@@ -300,7 +300,7 @@ def pendulum(runs: int, jobs: int, report: dict, quick: bool = False) -> None:
     successes = sum(r["success"] for r in result["runs"])
     up_mean, up_median = _stats(result["runs"], "time_to_up")
     best = PendulumOptimum(bins=120 if quick else 240).time_to_up()
-    _line(f"{config.n_cds} CDs x {config.cd_length} ({config.cd_controller}): up and staying up",
+    _line(f"{config.cd.n_cds} CDs x {config.cd.length} ({config.cd.generator}): up and staying up",
           f"{successes} / {runs} (target {runs} / {runs})")
     _line("time to the up-state (paper: about 3 s)",
           f"mean {up_mean:.2f} s, median {up_median:.2f} s")

@@ -40,7 +40,7 @@ def agreement(seed: int, decide: int, coast: int) -> dict:
     period = decide + coast
     traces = triplets(episodes, period, env.task, stride=period)
 
-    mapping = feature_map(agent.config.u_features, agent.features_.dim)
+    mapping = feature_map(agent.config.u.features, agent.features_.dim)
     value = MappedScorer(mapping, KernelScorer(agent.u_))
     constraints = q_constraints(traces, value, agent.features_, 0.01, 5000,
                                 np.random.default_rng(seed))

@@ -720,7 +720,7 @@ def _run_train(args: argparse.Namespace) -> int:
     for stage, seconds in agent.fit_seconds_.items():
         print(f"  {stage:<24} {seconds:8.3f} s")
     if config.model_free:
-        print(f"  Q constraints: {config.q_constraints} of {agent.q_constraints_available_}")
+        print(f"  Q constraints: {config.q.constraints} of {agent.q_constraints_available_}")
     print(f"wrote {path}")
     return 0
 

@@ -52,7 +52,7 @@ def test_model_free_car_reaches_the_goal():
     config = AIPoLConfig.for_domain("mountain_car", model_free=True)
     result = run_trials("mountain_car", "climb", config, 3, seed=10)
     assert result["summary"]["successes"] == 3
-    assert all(run["q_constraints_available"] >= config.q_constraints for run in result["runs"])
+    assert all(run["q_constraints_available"] >= config.q.constraints for run in result["runs"])
 
 
 def test_pendulum_swings_up_and_stays_up():
@@ -83,7 +83,8 @@ def test_same_seed_same_policy_and_trajectory():
     assert np.array_equal(first.pseudo_value(probe), second.pseudo_value(probe))
     assert not np.array_equal(first.pseudo_value(probe), other.pseudo_value(probe))
     runs = [evaluate(a, a.env, seed=1, max_steps=60)["episodes"][0] for a in (first, second)]
-    assert runs[0] == {**runs[1], "decision_us": runs[0]["decision_us"]}
+    timings = ("decision_us", "decision_mean_us")  # wall-clock: the rest is the seed's
+    assert runs[0] == {**runs[1], **{key: runs[0][key] for key in timings}}
 
 
 def test_model_free_q_prefers_pushing_along_the_velocity(car_free):

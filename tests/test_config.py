@@ -35,15 +35,15 @@ def test_table_1_as_printed():
     assert TABLE_1["bicycle"]["n_cds"] == 20 and TABLE_1["bicycle"]["cd_length"] == 5
     assert TABLE_1["bicycle"]["q_constraints"] == 5000 and TABLE_1["bicycle"]["eta"] == 0.01
     assert (TABLE_1["pendulum"]["u_C"], TABLE_1["pendulum"]["u_gamma"]) == (1e-5, 0.5)
-    assert AIPoLConfig.for_domain("bicycle").lookahead == 2  # Sec. 4.3
+    assert AIPoLConfig.for_domain("bicycle").planner.lookahead == 2  # Sec. 4.3
 
 
 def test_overrides_and_round_trip():
     config = AIPoLConfig.for_domain("mountain_car", model_free=True, q_constraints=50)
-    assert config.model_free and config.q_constraints == 50
+    assert config.model_free and config.q.constraints == 50
     assert AIPoLConfig.from_dict(config.to_dict()) == config
     held = AIPoLConfig.for_domain("bicycle", hold=20)
-    assert held.hold == 20 and AIPoLConfig.from_dict(held.to_dict()) == held
+    assert held.planner.hold == 20 and AIPoLConfig.from_dict(held.to_dict()) == held
     with pytest.raises(ValueError, match=r"Unknown AIPoLConfig fields \['colour'\]"):
         AIPoLConfig.for_domain("mountain_car", colour="red")
     with pytest.raises(ValueError, match="No defaults for domain 'cartpole'"):
@@ -83,7 +83,7 @@ def test_out_of_range_values_are_refused(field, value, message):
 
 def test_dm_control_defaults_need_their_task():
     config = AIPoLConfig.for_domain("dm_control/pendulum", task="swingup")
-    assert config.cd_start == "target" and config.cd_mirror and config.tail > 0
+    assert config.cd.start == "target" and config.cd.mirror and config.planner.tail > 0
     with pytest.raises(ValueError, match="task='swingup'"):
         AIPoLConfig.for_domain("dm_control/pendulum")
     with pytest.raises(ValueError, match="no values"):
@@ -93,22 +93,25 @@ def test_dm_control_defaults_need_their_task():
 def test_a_domain_record_holds_values_for_the_model_free_agent_alone():
     based = AIPoLConfig.for_domain("mountain_car")
     free = AIPoLConfig.for_domain("mountain_car", model_free=True)
-    assert (based.u_gamma, based.cd_slide_damping, based.cd_damping_mode) == (
+    assert (based.u.ranker.gamma, based.cd.slide_damping, based.cd.damping_mode) == (
         0.01, 0.5, "add_below")
     # pi_Q keeps Table 1's U; an override still wins.
-    assert (free.u_gamma, free.cd_slide_damping, free.cd_damping_mode) == (1e-3, 0.0, "add")
-    assert AIPoLConfig.for_domain("mountain_car", model_free=True, u_gamma=0.05).u_gamma == 0.05
-    assert AIPoLConfig.for_domain("mountain_car", model_free=True, paper=True).u_gamma == 1e-3
+    assert (free.u.ranker.gamma, free.cd.slide_damping, free.cd.damping_mode) == (
+        1e-3, 0.0, "add")
+    car = "mountain_car"
+    assert AIPoLConfig.for_domain(car, model_free=True, u_gamma=0.05).u.ranker.gamma == 0.05
+    assert AIPoLConfig.for_domain(car, model_free=True, paper=True).u.ranker.gamma == 1e-3
 
 
 def test_from_record_lets_the_records_ignored_fields_yield_to_the_overrides():
     record = {"lookahead": 2, "tail": 3, "tail_top": 1}
     config = AIPoLConfig.from_record(record, planner="sampling")
-    assert (config.planner_name, config.lookahead, config.tail) == ("sampling", 1, 0)
+    flat = config.to_flat()
+    assert (config.planner_name, flat["lookahead"], flat["tail"]) == ("sampling", 1, 0)
     assert AIPoLConfig.from_record(record) == AIPoLConfig.from_flat(**record)
     with pytest.raises(ValueError, match="Unknown AIPoLConfig fields"):
         AIPoLConfig.from_record({"lookahed": 2})
-    assert AIPoLConfig.from_record(record, tail=0).tail_top == 0  # the record's yields
+    assert AIPoLConfig.from_record(record, tail=0).planner.tail_top == 0  # the record's yields
     with pytest.raises(ValueError, match="tail_top=1 with tail=0"):
         AIPoLConfig.from_record({"tail": 3}, tail=0, tail_top=1)  # an override never does
 
@@ -121,11 +124,12 @@ def test_a_task_rule_applies_below_its_threshold_only(monkeypatch):
     monkeypatch.setitem(config_module.DEFAULTS, "pendulum",
                         dataclasses.replace(record, task_rules=(rule,)))
     plain = AIPoLConfig.for_domain("pendulum")
-    assert AIPoLConfig.for_domain("pendulum", task_kwargs={"friction": 0.1}).tail == 7
+    assert AIPoLConfig.for_domain("pendulum", task_kwargs={"friction": 0.1}).planner.tail == 7
     for kwargs in ({"friction": 0.5}, {"friction": 2}, {"random": 3}, {"friction": "x"}, None):
         assert AIPoLConfig.for_domain("pendulum", task_kwargs=kwargs) == plain
     # Overrides and the paper's values stay above the rule.
-    assert AIPoLConfig.for_domain("pendulum", task_kwargs={"friction": 0.1}, tail=3).tail == 3
+    rough = {"friction": 0.1}
+    assert AIPoLConfig.for_domain("pendulum", task_kwargs=rough, tail=3).planner.tail == 3
     assert AIPoLConfig.for_domain("pendulum", paper=True, task_kwargs={"friction": 0.1}) == (
         AIPoLConfig.for_domain("pendulum", paper=True))
 
@@ -134,7 +138,7 @@ def test_the_bicycle_takes_more_cds_a_longer_tail_and_an_ensemble_below_its_rule
     from aipol_mj import cli
 
     def cds_and_tail(config):
-        return config.n_cds, config.tail
+        return config.cd.n_cds, config.planner.tail
 
     slow = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0})
     assert cds_and_tail(slow) == (40, 20)
@@ -145,13 +149,13 @@ def test_the_bicycle_takes_more_cds_a_longer_tail_and_an_ensemble_below_its_rule
     overridden = AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": 2.0}, n_cds=5)
     assert cds_and_tail(overridden) == (5, 20)
     # Below the second rule's 2.25 m/s, U is also the mean of 3 rankers.
-    ensembles = {speed: AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed}).u_ensemble
-                 for speed in (2.0, 2.25, 2.5, 10 / 3.6)}
+    ensembles = {speed: AIPoLConfig.for_domain("bicycle", task_kwargs={"speed": speed})
+                 .u.ensemble for speed in (2.0, 2.25, 2.5, 10 / 3.6)}
     assert ensembles == {2.0: 3, 2.25: 1, 2.5: 1, 10 / 3.6: 1}
     parser = cli.build_parser()
     args = parser.parse_args(["train", "bicycle", "--task-kwarg", "speed=2.0", "--out", "a"])
     assert cds_and_tail(cli._config(args)) == (40, 20)
-    assert cli._config(args).u_ensemble == 3
+    assert cli._config(args).u.ensemble == 3
 
 
 @pytest.mark.parametrize("domain", sorted(TABLE_1))
@@ -161,4 +165,4 @@ def test_every_task_rule_gives_its_reason_and_builds(domain):
     for rule in DEFAULTS[domain].task_rules:
         assert rule.why
         below = AIPoLConfig.for_domain(domain, task_kwargs={rule.task_kwarg: rule.threshold / 2})
-        assert {name: getattr(below, name) for name in rule.values} == dict(rule.values)
+        assert {name: below.to_flat()[name] for name in rule.values} == dict(rule.values)

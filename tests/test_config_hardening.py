@@ -15,6 +15,7 @@ import pytest
 from aipol_mj import cli, suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol import agent as agent_module
+from aipol_mj.aipol import memory as memory_module
 from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.baselines.sarsa import SarsaConfig
 from aipol_mj.baselines.tile_coding import TileCoder
@@ -40,7 +41,7 @@ def _no_work(*args, **kwargs):
 @pytest.fixture
 def small_machine(monkeypatch):
     """A machine of 8 GiB, and training that fails if it starts."""
-    monkeypatch.setattr(agent_module, "_memory_limit", lambda: 8 << 30)
+    monkeypatch.setattr(memory_module, "memory_limit", lambda: 8 << 30)
     monkeypatch.setattr(agent_module.cd_stage, "generate", _no_work)
 
 
@@ -51,8 +52,8 @@ def test_the_callers_dict_cannot_change_a_frozen_config():
     options = {"sequences": 4}
     config = AIPoLConfig.from_flat(planner="sampling", planner_options=options)
     options["to_region"] = True
-    assert "to_region" not in config.planner_options
-    assert config.planner_options["sequences"] == 4  # still read as a dict
+    assert not config.planner.to_region
+    assert config.planner.sequences == 4
     # What it saves reads back: to_region=True with near_goal=None would be refused.
     assert AIPoLConfig.from_saved(json.loads(json.dumps(config.to_dict()))) == config
 
@@ -60,17 +61,17 @@ def test_the_callers_dict_cannot_change_a_frozen_config():
 def test_a_config_cannot_be_changed_after_construction():
     config = AIPoLConfig.from_flat(planner="sampling", planner_options={"sequences": 4},
                          near_goal={"n_cds": 2})
-    with pytest.raises(TypeError):
-        config.planner_options["bogus"] = 1
-    with pytest.raises(TypeError):
-        config.near_goal["n_cds"] = 3
     with pytest.raises(dataclasses.FrozenInstanceError):
-        config.planner_options = {}
+        config.planner.sequences = 1
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.near_goal.config.cd.n_cds = 3
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.planner = None
     # to_dict gives plain dicts, which the caller may change without effect.
     values = config.to_dict()
-    assert type(values["planner_options"]) is dict and type(values["near_goal"]) is dict
-    values["planner_options"]["sequences"] = 9
-    assert config.planner_options["sequences"] == 4
+    assert type(values["planner"]) is dict and type(values["near_goal"]) is dict
+    values["planner"]["sequences"] = 9
+    assert config.planner.sequences == 4
 
 
 def test_a_config_stays_hashable_picklable_and_copyable():
@@ -79,8 +80,9 @@ def test_a_config_stays_hashable_picklable_and_copyable():
     assert again == config and hash(again) == hash(config)
     assert pickle.loads(pickle.dumps(config)) == config  # the runs' worker processes
     assert copy.deepcopy(config) == config
-    assert dataclasses.replace(config, n_cds=3).near_goal == config.near_goal
-    assert config.planner_options == {"segments": 12}  # equal to the dict it was given
+    fewer = dataclasses.replace(config, cd=dataclasses.replace(config.cd, n_cds=3))
+    assert fewer.near_goal == config.near_goal and fewer.cd.n_cds == 3
+    assert config.to_flat()["planner_options"] == {"segments": 12}  # the dict it was given
 
 
 # Item 4: numpy scalars ------------------------------------------------------------------------
@@ -91,9 +93,9 @@ def test_numpy_scalars_become_python_ones_and_to_dict_is_json():
         "mountain_car", cd_length=np.int64(50), u_C=np.float32(2.0), cd_mirror=np.bool_(True),
         planner="sampling", planner_options={"sequences": np.int64(4)},
     )
-    assert type(config.cd_length) is int and config.cd_length == 50
-    assert type(config.u_C) is float and type(config.cd_mirror) is bool
-    assert type(config.planner_options["sequences"]) is int
+    assert type(config.cd.length) is int and config.cd.length == 50
+    assert type(config.u.ranker.C) is float and type(config.cd.mirror) is bool
+    assert type(config.planner.sequences) is int
     text = json.dumps(config.to_dict())
     assert AIPoLConfig.from_dict(json.loads(text)) == config
     assert AIPoLConfig.from_dict(json.loads(text)).to_dict() == config.to_dict()
@@ -101,7 +103,8 @@ def test_numpy_scalars_become_python_ones_and_to_dict_is_json():
 
 def test_numpy_scalars_inside_near_goal_are_plain_too():
     config = AIPoLConfig.from_flat(near_goal={"n_cds": np.int64(2), "u_C": np.float64(0.5)})
-    assert [type(v) for v in config.near_goal.values()] == [int, float]
+    near = config.near_goal.config
+    assert [type(v) for v in (near.cd.n_cds, near.u.ranker.C)] == [int, float]
     json.dumps(config.to_dict())
 
 
@@ -110,12 +113,12 @@ def test_numpy_scalars_inside_near_goal_are_plain_too():
 
 def test_a_config_cannot_change_the_module_defaults():
     config = AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
-    with pytest.raises(TypeError):
-        config.planner_options["segments"] = 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.planner.segments = 2
     with pytest.raises(TypeError):
         DM_CONTROL_DEFAULTS[("cartpole", "swingup")]["planner_options"]["segments"] = 2
     later = AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
-    assert later.planner_options["segments"] == 12
+    assert later.planner.segments == 12
 
 
 # Items 7, 8, 27 and the stage-packages issue: near_goal is checked as any config --------------
@@ -143,14 +146,14 @@ def test_near_goal_is_validated_as_a_top_level_config(near_goal, message):
 
 def test_a_near_goal_that_is_valid_keeps_every_value():
     config = AIPoLConfig.from_flat(near_goal={"lookahead": 2, "tail": 5, "tail_top": 3})
-    assert config.near_goal_config().tail_top == 3
+    assert config.near_goal_config().planner.tail_top == 3
 
 
 def test_a_field_two_rules_ignore_is_dropped_once_from_a_record():
     # tail_top is ignored both for tail=0 and for lookahead=1: named twice, deleted once.
     config = AIPoLConfig.from_record({"tail_top": 5, "tail": 3, "lookahead": 2},
                                      tail=0, lookahead=1)
-    assert config.tail_top == 0
+    assert config.planner.tail_top == 0
 
 
 def test_the_cli_refuses_a_bad_near_goal_in_one_line(tmp_path, small_machine):
@@ -175,11 +178,11 @@ def test_from_dict_is_as_strict_as_the_constructor():
 def test_an_agent_files_config_is_read_as_it_acted():
     # Written before q_tail: one tail for both kinds, the ignored fields left at defaults.
     free = AIPoLConfig.from_saved({"model_free": True, "tail": 10, "q_gamma": 0.03})
-    assert (free.q_tail, free.tail, free.q_gamma) == (10, 0, 0.03)
+    assert (free.q.tail, free.planner, free.q.ranker.gamma) == (10, None, 0.03)
     # A near_goal written by 7bfa6f4 held fields its agent ignored: read as it acted.
     near = AIPoLConfig.from_saved({**AIPoLConfig.from_flat().to_flat(),
                                    "near_goal": {"lookahead": 2, "tail_top": 3, "n_cds": 2}})
-    assert near.near_goal == {"lookahead": 2, "n_cds": 2}
+    assert near.near_goal.config == AIPoLConfig.from_flat(lookahead=2, n_cds=2)
     # A current file is read exactly.
     config = AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
     assert AIPoLConfig.from_saved(config.to_dict()) == config
@@ -195,7 +198,7 @@ def test_iterations_beside_the_sampling_method_is_refused(options):
     with pytest.raises(ValueError, match="iterations=5 with method='sampling'"):
         AIPoLConfig.from_flat(planner="sampling", planner_options=options)
     cem = AIPoLConfig.from_flat(planner="sampling", planner_options={**options, "method": "cem"})
-    assert cem.planner_options["iterations"] == 5
+    assert cem.planner.iterations == 5
 
 
 # tail_top beyond |A|^(lookahead - 1), refused before any work ----------------------------------
@@ -326,7 +329,7 @@ def test_an_agent_file_this_machine_cannot_run_is_refused_at_load(tmp_path, monk
                          planner_options={"sequences": 2000})
     path = AIPoL(config).fit(env, seed=0).save(tmp_path / "agent.npz")
     # The machine that loads it is smaller than the one that wrote it.
-    monkeypatch.setattr(agent_module, "_memory_limit", lambda: 1 << 20)
+    monkeypatch.setattr(memory_module, "memory_limit", lambda: 1 << 20)
     with pytest.raises(ValueError, match=r"agent\.npz holds an agent this machine cannot run: "
                                          r".*sequences=2000"):
         AIPoL.load(path, env=env)

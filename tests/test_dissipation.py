@@ -125,7 +125,7 @@ def test_the_agent_learns_from_damped_and_cut_cds(tmp_path):
     assert np.allclose(loaded.pseudo_value(rows), cut.pseudo_value(rows))
     assert np.allclose(loaded.pseudo_value(far), cut.pseudo_value(far))
     damped_loaded = AIPoL.load(damped.save(tmp_path / "damped.npz"), env)
-    assert (damped_loaded.config.cd_damping, damped_loaded.config.cd_slide_damping) == (0.05, 0.5)
+    assert (damped_loaded.config.cd.damping, damped_loaded.config.cd.slide_damping) == (0.05, 0.5)
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ from dm_control import suite as dm_suite
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig, dm_control_recipes
+from aipol_mj.aipol.cd import stage as cd_stage
 from aipol_mj.aipol.planning.greedy import ValueGreedyPolicy
 from aipol_mj.model import TransitionModel
 from aipol_mj.suite import dm_control_tasks
@@ -112,10 +113,10 @@ def test_the_estimate_leaves_the_env_episodes_unchanged():
 
 def test_every_symmetry_is_mirrored_into_u():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
-    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, cd_mirror=True))
-    members = agent._member_cds.__func__  # the CDs as fitted, each mirrored 3 times
-    agent.fit(env, seed=0)
-    assert len(members(agent, env)[0]) == 2 * 4
+    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, cd_mirror=True)).fit(env, seed=0)
+    # The CDs as fitted, each mirrored 3 times.
+    members = cd_stage.members(agent.counter_demonstrations_, agent.config.cd, env.task)
+    assert len(members[0]) == 2 * 4
 
 
 # 5. Degenerate defaults ----------------------------------------------------------------------
@@ -169,7 +170,8 @@ def test_random_ties_give_a_constant_u_control_that_moves():
 def test_the_pure_control_replaces_the_hand_over_region_too():
     env = suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
     near = dict(_TINY)
-    agent = AIPoL(AIPoLConfig.from_flat(**_TINY, near_goal=near, near_goal_steps=5)).fit(env, seed=0)
+    config = AIPoLConfig.from_flat(**_TINY, near_goal=near, near_goal_steps=5)
+    agent = AIPoL(config).fit(env, seed=0)
     far = np.full((1, 4), 0.29)
     assert agent._near_threshold != 0.0  # the fitted U's
     agent.set_pseudo_value(_constant)
@@ -206,7 +208,8 @@ def test_a_recipe_is_one_object_with_its_config_and_task_half():
     assert recipe.config == AIPoLConfig.for_domain("dm_control/cartpole", task="swingup")
     assert recipe.symmetry == (-1.0, 1.0, -1.0, -1.0, -1.0)
     assert recipe.bounds[0][0] == -2.0 and recipe.actions is None
-    assert dm_control_recipes.get("dm_control/cartpole", "balance").actions == ((-0.3,), (0.0,), (0.3,))
+    balance = dm_control_recipes.get("dm_control/cartpole", "balance")
+    assert balance.actions == ((-0.3,), (0.0,), (0.3,))
     assert len(dm_control_recipes.get("dm_control/point_mass", "easy").symmetries) == 3
     with pytest.raises(ValueError, match="valid"):
         dm_control_recipes.get("dm_control/finger", "spin")

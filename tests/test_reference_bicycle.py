@@ -217,8 +217,8 @@ def test_q_mirror_fits_q_on_each_constraint_and_its_mirror_image():
 
 def test_q_tail_sets_the_traces_tail_apart_from_the_planners():
     config = AIPoLConfig.for_domain("bicycle", model_free=True, q_tail=11)
-    assert config.q_tail == 11 and config.tail == 0
-    assert AIPoLConfig.for_domain("bicycle").tail == 10
+    assert config.q.tail == 11 and config.planner is None
+    assert AIPoLConfig.for_domain("bicycle").planner.tail == 10
     with pytest.raises(ValueError, match=r"tail=11 with model_free=True"):
         AIPoLConfig.for_domain("bicycle", model_free=True, tail=11)
     with pytest.raises(ValueError, match="q_tail must be an integer >= 0"):

@@ -138,8 +138,10 @@ def test_config_checks_the_new_fields(overrides):
 
 
 def test_the_config_takes_the_sampling_planners_options():
-    config = AIPoLConfig.from_flat(planner="sampling", planner_options={"segments": 12, "replan": 72})
-    assert config.planner_options == {"segments": 12, "replan": 72}
+    options = {"segments": 12, "replan": 72}
+    config = AIPoLConfig.from_flat(planner="sampling", planner_options=options)
+    assert (config.planner.segments, config.planner.replan) == (12, 72)
+    assert config.to_flat()["planner_options"] == options
     assert AIPoLConfig.from_dict(config.to_dict()) == config
     AIPoLConfig.from_flat(planner="sampling", planner_options={"along": 0.0, "mutations": 0})
 

@@ -2,6 +2,7 @@
 constraints and cross-field check, and the lab notebook kept in docs/."""
 
 import ast
+import dataclasses
 import re
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol.flat import Q_FIELDS
 from aipol_mj.aipol.planning import registry as planner_registry
+from aipol_mj.aipol.planning.options import PlannerOptions
 from aipol_mj.aipol.recipes import DEFAULTS, DEVIATIONS
 from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.params import Integer
@@ -119,11 +121,19 @@ def test_an_unregistered_ranker_is_refused():
 # Planners -------------------------------------------------------------------------------------
 
 
+@dataclasses.dataclass(frozen=True)
+class FixedOptions(PlannerOptions):
+    """The fixed planner's one option."""
+
+    CONSTRAINTS = {"action": Integer(0)}
+    action: int = 0
+
+
 class FixedPlanner:
     """Always the same action: the smallest planner the registry takes."""
 
     def __init__(self, problem):
-        self.action = problem.params["action"]
+        self.action = problem.options.action
         self.n_actions = len(problem.actions)
 
     def __call__(self, state):
@@ -132,16 +142,15 @@ class FixedPlanner:
 
 @pytest.fixture
 def fixed():
-    planner_registry.PLANNERS["fixed"] = planner_registry.PlannerEntry(
-        FixedPlanner, horizon=lambda params: 1, options={"action": (0, Integer(0))}
-    )
+    planner_registry.register_planner("fixed", FixedPlanner, FixedOptions)
     yield "fixed"
     del planner_registry.PLANNERS["fixed"]
 
 
 def test_a_second_planner_plugs_in_by_one_entry(fixed):
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
-    config = AIPoLConfig.from_flat(n_cds=1, cd_length=30, planner=fixed, planner_options={"action": 2})
+    config = AIPoLConfig.from_flat(n_cds=1, cd_length=30, planner=fixed,
+                                   planner_options={"action": 2})
     agent = AIPoL(config).fit(env, seed=0)
     assert isinstance(agent._planner, FixedPlanner)
     assert agent.act_now() == 2
@@ -194,8 +203,8 @@ def test_every_domain_default_constructs(domain, task, paper, model_free):
     config = AIPoLConfig.for_domain(domain, task=task, paper=paper, model_free=model_free)
     assert AIPoLConfig.from_dict(config.to_dict()) == config
     ignored = [f for f in Q_FIELDS if not model_free]
-    default = AIPoLConfig.from_flat()
-    assert all(getattr(config, f) == getattr(default, f) for f in ignored)
+    values, default = config.to_flat(), AIPoLConfig.from_flat().to_flat()
+    assert all(values[f] == default[f] for f in ignored)
 
 
 def test_an_explicit_override_the_agent_would_ignore_is_refused():
@@ -203,12 +212,13 @@ def test_an_explicit_override_the_agent_would_ignore_is_refused():
         AIPoLConfig.for_domain("mountain_car", q_gamma=0.1)
     with pytest.raises(ValueError, match="tail=6 with model_free=True"):
         AIPoLConfig.for_domain("bicycle", model_free=True, tail=6)
-    assert AIPoLConfig.for_domain("bicycle", model_free=True, q_tail=6).q_tail == 6
+    assert AIPoLConfig.for_domain("bicycle", model_free=True, q_tail=6).q.tail == 6
 
 
 def test_the_two_tails_have_their_own_names():
     based, free = (AIPoLConfig.for_domain("bicycle", model_free=m) for m in (False, True))
-    assert (based.tail, based.q_tail) == (10, 0) and (free.tail, free.q_tail) == (0, 11)
+    assert (based.planner.tail, based.q) == (10, None)
+    assert (free.planner, free.q.tail) == (None, 11)
 
 
 def test_a_dict_written_with_one_tail_is_read_as_it_acted():
@@ -216,10 +226,11 @@ def test_a_dict_written_with_one_tail_is_read_as_it_acted():
     del old["q_tail"], old["ranker"], old["planner"], old["planner_options"]
     free = AIPoLConfig.from_saved({**old, "model_free": True, "tail": 10, "tail_top": 1,
                                    "lookahead": 2, "q_horizon": 2})
-    assert (free.q_tail, free.tail, free.tail_top, free.lookahead) == (10, 0, 0, 1)
-    assert free.q_horizon == 2
+    flat = free.to_flat()
+    assert (free.q.tail, flat["tail"], flat["tail_top"], flat["lookahead"]) == (10, 0, 0, 1)
+    assert free.q.horizon == 2
     based = AIPoLConfig.from_saved({**old, "q_gamma": 0.03, "tail": 10})
-    assert (based.q_gamma, based.tail) == (AIPoLConfig.from_flat().q_gamma, 10)
+    assert (based.q, based.planner.tail) == (None, 10)
 
 
 @pytest.mark.parametrize("field", ["u_C", "u_gamma", "q_C", "q_gamma", "eta"])

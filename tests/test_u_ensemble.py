@@ -7,6 +7,7 @@ from test_persistence_errors import _rewrite
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.aipol.value import u as u_stage
 from aipol_mj.ranking import MeanScorer
 
 _RECIPE = dict(n_cds=3, cd_length=60, u_features="quadratic", cd_mirror=True, tail=2)
@@ -48,9 +49,9 @@ def test_each_ranker_gets_its_own_cds_and_the_first_is_the_single_agents(single_
 def test_the_ensembles_u_is_the_mean_of_its_rankers_in_their_own_units(single_and_ensemble):
     _, ensemble = single_and_ensemble
     states = _states(ensemble)
-    rows = ensemble._mapped("u", ensemble.features_(states))
+    rows = u_stage.mapped(ensemble.config.u, ensemble.features_(states))
     scores = [ranker.decision_function(rows) for ranker in ensemble.u_members_]
-    own = [ensemble._mapped("u", ensemble.features_(np.concatenate(
+    own = [u_stage.mapped(ensemble.config.u, ensemble.features_(np.concatenate(
         [c.observations for c in ensemble.counter_demonstrations_[3 * k:3 * k + 3]])))
         for k in range(3)]
     # A scale is the spread of a ranker's scores over its CDs and their mirrors.
@@ -64,7 +65,7 @@ def test_the_ensembles_u_is_the_mean_of_its_rankers_in_their_own_units(single_an
 def _mirrored_rows(agent):
     signs = agent.env.task.observation_symmetry()
     cds = agent.counter_demonstrations_
-    return [agent._mapped("u", agent.features_(np.concatenate(
+    return [u_stage.mapped(agent.config.u, agent.features_(np.concatenate(
         [c.observations * signs for c in cds[3 * k:3 * k + 3]]))) for k in range(3)]
 
 
@@ -93,7 +94,7 @@ def test_a_file_without_a_member_or_its_scales_is_refused(single_and_ensemble, t
             del contents[next(n for n in contents if n.endswith("u_scales"))]
 
     broken = _rewrite(path, tmp_path / "broken.npz", drop)
-    with pytest.raises(ValueError, match=r"u_ensemble=3 needs the rankers \['u', 'u_1', 'u_2'\]"):
+    with pytest.raises(ValueError, match=r"u.ensemble=3 needs the rankers \['u', 'u_1', 'u_2'\]"):
         AIPoL.load(broken, env=_env())
 
 
@@ -119,16 +120,16 @@ def test_mean_scorer_and_the_config_refuse_bad_values():
 
 
 def test_a_model_free_ensemble_labels_q_by_the_mean_u(monkeypatch):
-    from aipol_mj.aipol import agent as agent_module
+    from aipol_mj.aipol.value import q as q_module
 
     seen = []
-    original = agent_module.q_constraints
+    original = q_module.q_constraints
 
     def recording(traces, value, *args, **kwargs):
         seen.append(value)
         return original(traces, value, *args, **kwargs)
 
-    monkeypatch.setattr(agent_module, "q_constraints", recording)
+    monkeypatch.setattr(q_module, "q_constraints", recording)
     env = suite.load("mountain_car", "climb", task_kwargs={"random": 0})
     # Random-controller CDs: the neutral ones from the hilltop are all alike.
     agent = AIPoL.for_domain("mountain_car", model_free=True, n_cds=2, cd_length=40,

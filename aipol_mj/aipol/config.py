@@ -27,7 +27,6 @@ from aipol_mj.aipol.options import NEAR_GOAL_STEPS, StageOptions, check_names
 from aipol_mj.aipol.planning.options import GreedyOptions, PlannerOptions, SamplingOptions
 from aipol_mj.aipol.planning.registry import planner_entry, planner_name
 from aipol_mj.aipol.value.options import QOptions, RankerOptions, UOptions
-from aipol_mj.params import plain
 
 __all__ = ["AIPoLConfig", "CDOptions", "GreedyOptions", "NearGoal", "QOptions",
            "RankerOptions", "SamplingOptions", "UOptions"]
@@ -77,13 +76,6 @@ class AIPoLConfig:
         ):
             raise ValueError("planner_options to_region=True with near_goal=None: no near-goal "
                              "region to reach; set near_goal or drop to_region.")
-
-    def __getattr__(self, name: str) -> Any:
-        # Migration aid: the old flat names read (read-only) through `to_flat`; new code
-        # reads the stages (``config.cd.n_cds``).
-        if name in flat.FLAT and name not in ("planner", "near_goal", "model_free"):
-            return plain(self.to_flat()[name])
-        raise AttributeError(f"'AIPoLConfig' object has no attribute {name!r}")
 
     @property
     def model_free(self) -> bool:

@@ -12,6 +12,7 @@ values yield to an override that makes the agent ignore them.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -46,6 +47,11 @@ _STAGES = {"cd": CDOptions, "u": UOptions, "q": QOptions, "planner": GreedyOptio
 _SPECIAL = {"model_free": (False, Flag()), "planner": ("greedy", Options(lambda: tuple(PLANNERS))),
             "planner_options": ({}, None), "near_goal": (None, Fields("AIPoLConfig fields")),
             "near_goal_steps": (60, NEAR_GOAL_STEPS)}
+
+
+def _fields(cls: type) -> tuple[str, ...]:
+    """The names of the fields of the options dataclass ``cls`` (its class variables aside)."""
+    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 def _leaf(stage: str, field: str) -> tuple[Any, Any]:
@@ -105,7 +111,7 @@ _IGNORED: tuple[Rule, ...] = (
 
 def _reads(planner: Any, name: str) -> bool:
     """Whether the planner registered as ``planner`` reads greedy's flat field ``name``."""
-    return planner in PLANNERS and name in PLANNERS[planner].options.__dataclass_fields__
+    return planner in PLANNERS and name in _fields(PLANNERS[planner].options)
 
 
 def ignored(values: Mapping[str, Any]) -> list[tuple[str, str]]:
@@ -199,7 +205,7 @@ def check(values: dict[str, Any]) -> None:
     options = values["planner_options"]
     if not isinstance(options, Mapping) or not all(isinstance(k, str) for k in options):
         raise ValueError(f"planner_options must be a dict of option names, got {options!r}.")
-    valid = () if entry.options is GreedyOptions else tuple(entry.options.__dataclass_fields__)
+    valid = () if entry.options is GreedyOptions else _fields(entry.options)
     unknown = sorted(set(options) - set(valid))
     if unknown:
         shown = ", ".join(map(repr, valid)) or "none"
@@ -217,7 +223,7 @@ def stages(values: dict[str, Any], near_goal: Callable[[Any, int], Any]) -> tupl
     planner = None
     if entry.options is not GreedyOptions:
         given = dict(values["planner_options"])
-        if "noise_samples" in entry.options.__dataclass_fields__:
+        if "noise_samples" in _fields(entry.options):
             given.setdefault("noise_samples", values["noise_samples"])
         planner = entry.options(**given)
     near = None

@@ -3,6 +3,7 @@ task of given sizes, refused before any work when they exceed the machine's memo
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 
@@ -78,3 +79,23 @@ def check_task_sizes(config: Any, obs_dim: int, n_actions: int, noise_dim: int, 
             f"{memory / 2**30:.3g} GiB; {size / 2**30:.3g} GiB of it for {what} "
             f"({fields}): lower them."
         )
+
+
+def memory_limit() -> int:
+    """The machine's physical memory in bytes."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not POSIX: assume 64 GiB
+        return 64 << 30
+
+
+def check_env_sizes(config: Any, env: Any) -> None:
+    """A ValueError naming the fields whose arrays would not fit in memory on ``env``'s task
+    (a dm_control env)."""
+    from aipol_mj.suite import protocol
+    from aipol_mj.suite.environment import flat_observation, n_sub_steps
+
+    config.check_task_sizes(
+        len(flat_observation(env)), len(env.task.actions), protocol.noise_dim(env.task),
+        memory=memory_limit(), sub_steps=n_sub_steps(env),
+    )

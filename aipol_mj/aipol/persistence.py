@@ -508,3 +508,49 @@ def restore(agent, path, task: dict, arrays: dict[str, np.ndarray], rankers: dic
                 prefix="near_")
         agent.near_goal_.fit_seconds_ = {}
     return agent
+
+
+def save_agent(agent, path: str | os.PathLike) -> Path:
+    """Writes the fitted ``agent`` to ``path`` in this layout; returns the path."""
+    metadata = {
+        "config": agent.config.to_dict(),
+        "task": agent.task_signature_,
+        "fit_seconds": agent.fit_seconds_,
+        "q_constraints_available": vars(agent).get("q_constraints_available_"),
+    }
+    return write(path, metadata, agent_arrays(agent), agent_rankers(agent))
+
+
+def load_agent(cls, path: str | os.PathLike, env: control.Environment | None,
+               task_kwargs: dict | None):
+    """The agent of class ``cls`` (`AIPoL`) a file holds, bound to ``env`` (see `AIPoL.load`;
+    without ``env``: the file's own suite task, updated by ``task_kwargs``)."""
+    from aipol_mj.aipol.config import AIPoLConfig
+    from aipol_mj.aipol.memory import check_env_sizes
+    from aipol_mj.suite import protocol
+    from aipol_mj.suite.environment import dm_environment
+
+    if env is not None and task_kwargs is not None:
+        raise ValueError("Give AIPoL.load an env or the task_kwargs to build one, not both.")
+    metadata, arrays, rankers = read(path)
+    config = checked(path, AIPoLConfig.from_saved, metadata["config"])
+    agent = restore(cls(config), path, metadata["task"], arrays, rankers)
+    agent.fit_seconds_ = metadata["fit_seconds"]
+    if metadata["q_constraints_available"] is not None:
+        agent.q_constraints_available_ = int(metadata["q_constraints_available"])
+    if env is None:
+        env = load_env(agent.task_signature_, path, dict(task_kwargs or {}))
+    env = dm_environment(env)
+    # The env's task first: the policy reads its symmetry (cd_mirror).
+    protocol.check_task(env.task)
+    check_compatible(agent.task_signature_, task_signature(env), path)
+    # A file written before the planner's arrays were estimated: refused here, not mid-act.
+    try:
+        check_env_sizes(config, env)
+    except ValueError as error:
+        raise ValueError(f"{path} holds an agent this machine cannot run: {error}") from None
+    agent._fitted = True
+    if agent.near_goal_ is not None:
+        agent.near_goal_._fitted = True
+    agent._build_policy(env.task)
+    return agent.bind(env)

@@ -3,8 +3,6 @@ dm_control's (``dm_control_defaults``), as flat records that ``AIPoLConfig.for_d
 reads. Plain data, below the config: it imports nothing of the agent. A dm_control task's
 `Recipe` (its config joined with the task's half) is ``aipol_mj.aipol.dm_control_recipes``."""
 
-from typing import Any
-
 from aipol_mj.aipol.recipes.defaults import (
     DEFAULTS,
     DEVIATIONS,
