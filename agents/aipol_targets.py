@@ -364,7 +364,7 @@ def bicycle(runs: int, steps: int, free_runs: int, jobs: int, report: dict) -> N
         ("Table 1, 1 CD x 5 from equilibrium",
          AIPoLConfig.for_domain("bicycle", paper=True, n_cds=1, cd_length=5, cd_start="target"),
          False, runs, ""),
-        (f"model-free, {default.q_constraints} constraints",
+        (f"model-free, {default.to_flat()['q_constraints']} constraints",
          AIPoLConfig.for_domain("bicycle", model_free=True), False, free_runs, ""),
     ]
     report["bicycle"] = {}

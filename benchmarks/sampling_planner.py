@@ -1,4 +1,5 @@
-"""Cost of the sampling planner (``AIPoLConfig.from_flat(planner='sampling')``) against its raw physics.
+"""Cost of the sampling planner (``AIPoLConfig(planner=SamplingOptions())``) against its raw
+physics.
 
 A replan rolls out every candidate sequence (the warm start, its mutations, the random
 ones; 'cem': per iteration) over the full horizon in one ``TransitionModel`` call, reads the

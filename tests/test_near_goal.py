@@ -155,5 +155,7 @@ def test_the_sampling_planner_aims_at_the_near_goal_region_when_asked():
     agent.env.reset()  # the swing-up's start: the pole hanging
     hanging = flat_observation(agent.env)
     assert agent._planner.region(np.stack([goal, hanging])).tolist() == [True, False]
-    plain = AIPoL(dataclasses.replace(config, planner_options={"sequences": 4, "segments": 2}))
+    plain = AIPoL(dataclasses.replace(config,
+                                      planner=dataclasses.replace(config.planner,
+                                                                  to_region=False)))
     assert plain.fit(_env(), seed=3)._planner.region is None

@@ -155,7 +155,7 @@ def test_agent_script_runs_its_experiment(tmp_path, monkeypatch):
     default = AIPoLConfig.for_domain("pendulum")
     assert cells == [
         ("scaled", 1e-5, 0.5, "False", 1),
-        ("scaled", default.u_C, default.u_gamma, "True", 1),
+        ("scaled", default.u.ranker.C, default.u.ranker.gamma, "True", 1),
     ]
     assert rows[1]["successes"] == "0"
     assert (tmp_path / "pendulum_sensitivity.png").exists()
@@ -232,8 +232,8 @@ def test_pendulum_claims_per_unit_reading_with_the_control_and_the_defaults_neig
                 "time_up_for_good_mean": 5.0 if successes else None}
 
     rows = [row(u, C, g, 2 if g == 10.0 else 10) for u in ("scaled", "paper")
-            for C in (1e-5, default.u_C, 1.0) for g in (2.2, default.u_gamma, 10.0)]
-    rows.append(row("scaled", default.u_C, default.u_gamma, 0, control=True))
+            for C in (1e-5, default.u.ranker.C, 1.0) for g in (2.2, default.u.ranker.gamma, 10.0)]
+    rows.append(row("scaled", default.u.ranker.C, default.u.ranker.gamma, 0, control=True))
     found = claims_of(experiments.PENDULUM, rows)
     claims = {c.claim: c.measured for c in found}
     verdicts = {c.claim: c.verdict for c in found}

@@ -288,7 +288,7 @@ def test_every_not_in_the_paper_claim_is_beyond():
                 "cd_start": start, "runs": 3, "successes": successes, "steps": 3000}
 
     rows = [row(1, 5, "target", 0), row(20, 5, "random", 0),
-            row(bicycle.n_cds, bicycle.cd_length, bicycle.cd_start, 3)]
+            row(bicycle.cd.n_cds, bicycle.cd.length, bicycle.cd.start, 3)]
     found = claims_of(experiments.BICYCLE, rows)
     for claim in found:
         assert claim.beyond == (claim.paper == claims_module.NOT_IN_PAPER)

@@ -245,9 +245,9 @@ def _bicycle(rows: Rows) -> list[Claim]:
         ]
         if recipe == "default":
             cells.append((
-                (default.n_cds, default.cd_length, default.cd_start),
-                f"the defaults' {default.n_cds} CDs of up to {default.cd_length} states "
-                f"({default.cd_controller} rider, {default.cd_start} start) balance the bicycle",
+                (default.cd.n_cds, default.cd.length, default.cd.start),
+                f"the defaults' {default.cd.n_cds} CDs of up to {default.cd.length} states "
+                f"({default.cd.generator} rider, {default.cd.start} start) balance the bicycle",
                 NOT_IN_PAPER,
             ))
         for cell, claim, paper in cells:
@@ -450,9 +450,10 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
             )
         )
     default = AIPoLConfig.for_domain("pendulum")
-    mine = [r for r in grid if r["C"] == default.u_C and r["gamma"] == default.u_gamma]
+    ranker = default.u.ranker
+    mine = [r for r in grid if r["C"] == ranker.C and r["gamma"] == ranker.gamma]
     if mine:
-        near = _neighbours(grid, default.u_C, default.u_gamma)
+        near = _neighbours(grid, default.u.ranker.C, default.u.ranker.gamma)
         worst = min(near, key=lambda r: r["successes"] / max(r["runs"], 1)) if near else None
         worst_text = (
             f"; its worst neighbouring cell (C {worst['C']:g}, 1/sigma^2 {worst['gamma']:g}): "
@@ -466,9 +467,9 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
         claims.append(
             Claim(
                 name,
-                tag + f"this package's default C = {default.u_C:g}, 1/sigma^2 = "
-                f"{default.u_gamma:g} ({default.lookahead}-step look-ahead, tail "
-                f"{default.tail}; aipol_mj.aipol.config.DEVIATIONS)"
+                tag + f"this package's default C = {default.u.ranker.C:g}, 1/sigma^2 = "
+                f"{default.u.ranker.gamma:g} ({default.planner.lookahead}-step look-ahead, tail "
+                f"{default.planner.tail}; aipol_mj.aipol.config.DEVIATIONS)"
                 + (", with Fig. 4's CD" if cds == "paper" else "")
                 + ": it and its neighbouring cells succeed",
                 NOT_IN_PAPER,

@@ -10,6 +10,7 @@ the lowest action index; pi_Q towards the lowest action index.
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from dm_control.rl import control
@@ -40,6 +41,18 @@ def noise_draws(
 def action_sequences(n_actions: int, lookahead: int) -> np.ndarray:
     """All (n_actions ** lookahead, lookahead) sequences, the first action varying slowest."""
     return np.array(list(itertools.product(range(n_actions), repeat=lookahead)), dtype=np.intp)
+
+
+def _check_counts(hold: Any, tail: Any, tail_top: Any) -> None:
+    """A ValueError for a hold, tail or tail_top that is not an integer in range."""
+    for name, number, low, unit in (
+        ("hold", hold, 1, "control steps per action"),
+        ("tail", tail, 0, "control steps after the look-ahead"),
+        ("tail_top", tail_top, 0, "continuations per first action; 0: all"),
+    ):
+        integer = isinstance(number, (int, np.integer)) and not isinstance(number, bool)
+        if not integer or number < low:
+            raise ValueError(f"{name} must be an integer >= {low} ({unit}), got {number!r}.")
 
 
 class ValueGreedyPolicy:
@@ -101,14 +114,7 @@ class ValueGreedyPolicy:
         tail_top: int = 0,
         neutral: int | None = None,
     ) -> None:
-        for name, number, low, unit in (
-            ("hold", hold, 1, "control steps per action"),
-            ("tail", tail, 0, "control steps after the look-ahead"),
-            ("tail_top", tail_top, 0, "continuations per first action; 0: all"),
-        ):
-            integer = isinstance(number, (int, np.integer)) and not isinstance(number, bool)
-            if not integer or number < low:
-                raise ValueError(f"{name} must be an integer >= {low} ({unit}), got {number!r}.")
+        _check_counts(hold, tail, tail_top)
         self.model = model
         self.value = value
         self.features = features
@@ -139,19 +145,7 @@ class ValueGreedyPolicy:
         self.n_sequences = len(sequences)
         continuations = self.n_sequences // self.n_actions
         self.tail_top = int(tail_top) if self.tail and 0 < tail_top < continuations else 0
-        if noise is None:
-            self.n_draws = 1
-            self._noise = None
-        else:
-            noise = np.asarray(noise, dtype=float)
-            if noise.ndim != 3 or noise.shape[1] != self.horizon:
-                raise ValueError(
-                    f"noise must have shape (k, lookahead * hold + tail={self.horizon}, "
-                    f"noise_dim), got {noise.shape}."
-                )
-            self.n_draws = len(noise)
-            # Branch b = sequence b // k under draw b % k.
-            self._noise = np.ascontiguousarray(np.tile(noise, (self.n_sequences, 1, 1)))
+        self.n_draws, self._noise = self._tiled_noise(noise)
         self._sequences = np.ascontiguousarray(np.repeat(sequences, self.n_draws, axis=0))
         # Weight of one failing draw: more than all goal draws and any spread of U together.
         self._fail_weight = float(self.n_draws + 1)
@@ -162,6 +156,19 @@ class ValueGreedyPolicy:
             head_noise = None if self._noise is None else self._noise[:, :head]
             self._heads = model.branches(self._sequences[:, :head], head_noise, final_only=True)
             self._draw_rows = np.arange(self.n_draws)
+
+    def _tiled_noise(self, noise: np.ndarray | None) -> tuple[int, np.ndarray | None]:
+        """(k, the draws tiled over the sequences: branch b = sequence b // k under draw
+        b % k), or (1, None) without noise."""
+        if noise is None:
+            return 1, None
+        noise = np.asarray(noise, dtype=float)
+        if noise.ndim != 3 or noise.shape[1] != self.horizon:
+            raise ValueError(
+                f"noise must have shape (k, lookahead * hold + tail={self.horizon}, "
+                f"noise_dim), got {noise.shape}."
+            )
+        return len(noise), np.ascontiguousarray(np.tile(noise, (self.n_sequences, 1, 1)))
 
     @property
     def n_branches(self) -> int:
