@@ -8,7 +8,7 @@ on the paper's own (``aipol_mj.reference.bicycle``), and every distinct planner 
 with a constant U (the control: what the failure ranking of its look-ahead does alone). Runs
 go through the project's sweep into ``runs/research/bicycle_recipe.sqlite`` (resumable), and
 the table prints balanced runs over runs, the median steps balanced and the median decision
-cost. ``aipol_mj.aipol.config.DEVIATIONS`` and docs/deviations.md record what this found.
+cost. ``aipol_mj.aipol.recipes.DEVIATIONS`` and docs/deviations.md record what this found.
 """
 
 from __future__ import annotations
