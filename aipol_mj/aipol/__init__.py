@@ -4,7 +4,9 @@ the damped copy, the CD generators' registry) -> ``value`` (the state features a
 maps, U by a registered ranker, model-free Q from random traces, Eq. 9-13) -> ``planning``
 (pi_U through the known model: the protocol, the registry, greedy Eq. 5-6, sampling, the
 near-goal switch); ``recipes`` holds Table 1 and the per-domain defaults, ``config`` the
-nested `AIPoLConfig`, ``agent`` the pipeline `AIPoL`, ``persistence`` its npz file.
+nested `AIPoLConfig` (``flat`` maps the old flat names), ``agent`` the pipeline `AIPoL`,
+``acting`` how a fitted agent binds and acts, ``persistence`` its npz file, and
+``dm_control_recipes`` a dm_control task's recipe as one object.
 
 ``from aipol_mj.aipol import AIPoLConfig`` loads no physics; ``AIPoL`` is imported on first
 use.

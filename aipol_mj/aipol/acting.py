@@ -59,8 +59,6 @@ class RandomTies:
         return scores + 1e-9 * self.rng.random(scores.shape)
 
 
-
-
 class Acting:
     """Binding and acting, over the fitted attributes of an agent (``config``, ``features_``,
     ``actions_``, ``action_features_``, ``noise_``, ``u_members_``, ``u_scales_``, ``q_``,
