@@ -274,7 +274,7 @@ def mountain_car(runs: int, jobs: int, report: dict) -> None:
     free_config = AIPoLConfig.for_domain("mountain_car", model_free=True)
     free = _trials("mountain_car", free_config, runs, {"friction": 0.01}, jobs=jobs)
     free_successes = sum(r["success"] for r in free["runs"])
-    _line(f"model-free, {free_config.q_constraints} constraints: runs reaching the goal",
+    _line(f"model-free, {free_config.q.constraints} constraints: runs reaching the goal",
           f"{free_successes} / {runs} (target >= {int(np.ceil(0.9 * runs))})")
     _line("model-free: mean steps (successful runs)",
           f"{np.mean([r['steps'] for r in free['runs'] if r['success']] or [np.nan]):.1f}")
@@ -289,7 +289,7 @@ def _pendulum_control(config: AIPoLConfig, runs: int) -> list[dict]:
     """The control: the same planner on a constant U, from the standard start."""
     from aipol_mj.experiments import pendulum
 
-    job = {"agent": config.to_dict(), "control": True}
+    job = {"agent": config.to_flat(), "control": True}
     return [pendulum.run(job, seed) for seed in range(runs)]
 
 
@@ -300,7 +300,7 @@ def pendulum(runs: int, jobs: int, report: dict, quick: bool = False) -> None:
     successes = sum(r["success"] for r in result["runs"])
     up_mean, up_median = _stats(result["runs"], "time_to_up")
     best = PendulumOptimum(bins=120 if quick else 240).time_to_up()
-    _line(f"{config.n_cds} CDs x {config.cd_length} ({config.cd_controller}): up and staying up",
+    _line(f"{config.cd.n_cds} CDs x {config.cd.length} ({config.cd.generator}): up and staying up",
           f"{successes} / {runs} (target {runs} / {runs})")
     _line("time to the up-state (paper: about 3 s)",
           f"mean {up_mean:.2f} s, median {up_median:.2f} s")
@@ -330,7 +330,7 @@ def _bicycle_trials(model: str, config: AIPoLConfig, runs: int, steps: int, cont
 
     from aipol_mj.experiments import bicycle_cds
 
-    job = {"steps": steps, "model": model, "control": control, "agent": config.to_dict()}
+    job = {"steps": steps, "model": model, "control": control, "agent": config.to_flat()}
     if jobs == 1:
         return [bicycle_cds.run(job, seed) for seed in range(runs)]
     return list(Parallel(n_jobs=jobs)(
@@ -364,7 +364,7 @@ def bicycle(runs: int, steps: int, free_runs: int, jobs: int, report: dict) -> N
         ("Table 1, 1 CD x 5 from equilibrium",
          AIPoLConfig.for_domain("bicycle", paper=True, n_cds=1, cd_length=5, cd_start="target"),
          False, runs, ""),
-        (f"model-free, {default.q_constraints} constraints",
+        (f"model-free, {default.to_flat()['q_constraints']} constraints",
          AIPoLConfig.for_domain("bicycle", model_free=True), False, free_runs, ""),
     ]
     report["bicycle"] = {}

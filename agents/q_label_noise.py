@@ -23,9 +23,9 @@ import numpy as np
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
-from aipol_mj.aipol.feature_maps import MappedScorer, feature_map
-from aipol_mj.aipol.pseudo_q import q_constraints, triplets
-from aipol_mj.aipol.traces import random_trajectories
+from aipol_mj.aipol.value.feature_maps import MappedScorer, feature_map
+from aipol_mj.aipol.value.pseudo_q import q_constraints, triplets
+from aipol_mj.aipol.value.traces import random_trajectories
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.ranking import KernelScorer
 
@@ -40,7 +40,7 @@ def agreement(seed: int, decide: int, coast: int) -> dict:
     period = decide + coast
     traces = triplets(episodes, period, env.task, stride=period)
 
-    mapping = feature_map(agent.config.u_features, agent.features_.dim)
+    mapping = feature_map(agent.config.u.features, agent.features_.dim)
     value = MappedScorer(mapping, KernelScorer(agent.u_))
     constraints = q_constraints(traces, value, agent.features_, 0.01, 5000,
                                 np.random.default_rng(seed))

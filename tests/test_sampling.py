@@ -1,4 +1,4 @@
-"""The receding-horizon sampling planner on U (aipol_mj.aipol.sampling)."""
+"""The receding-horizon sampling planner on U (aipol_mj.aipol.planning.sampling)."""
 
 import os
 
@@ -7,8 +7,8 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.aipol.features import StateFeatures
-from aipol_mj.aipol.sampling import SamplingPolicy
+from aipol_mj.aipol.planning.sampling import SamplingPolicy
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.model import TransitionModel
 
 # The car's flat observation is (position, velocity); U below reads the velocity.
@@ -134,14 +134,16 @@ def test_bad_arguments_raise(car, kwargs):
 )
 def test_config_checks_the_new_fields(overrides):
     with pytest.raises(ValueError):
-        AIPoLConfig(**overrides)
+        AIPoLConfig.from_flat(**overrides)
 
 
 def test_the_config_takes_the_sampling_planners_options():
-    config = AIPoLConfig(planner="sampling", planner_options={"segments": 12, "replan": 72})
-    assert config.planner_options == {"segments": 12, "replan": 72}
+    options = {"segments": 12, "replan": 72}
+    config = AIPoLConfig.from_flat(planner="sampling", planner_options=options)
+    assert (config.planner.segments, config.planner.replan) == (12, 72)
+    assert config.to_flat()["planner_options"] == options
     assert AIPoLConfig.from_dict(config.to_dict()) == config
-    AIPoLConfig(planner="sampling", planner_options={"along": 0.0, "mutations": 0})
+    AIPoLConfig.from_flat(planner="sampling", planner_options={"along": 0.0, "mutations": 0})
 
 
 def test_the_agent_plans_by_sampling_and_keeps_it_in_its_file(tmp_path):

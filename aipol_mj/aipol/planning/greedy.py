@@ -1,4 +1,4 @@
-"""Greedy policies of AIPoL: pi_U through the known transition model, pi_Q without it.
+"""The greedy planner of AIPoL: pi_U through the known transition model (Eq. 5-6).
 
 Both score every candidate in one vectorised call to the ranking function (one
 ``decision_function`` call per decision) and break ties deterministically, so a policy is a
@@ -10,20 +10,17 @@ the lowest action index; pi_Q towards the lowest action index.
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from dm_control.rl import control
 
-from aipol_mj.aipol.features import StateFeatures
+from aipol_mj.aipol.planning.options import branch_horizon
+from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
 from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import seed_task
-
-
-def branch_horizon(lookahead: int, hold: int = 1, tail: int = 0) -> int:
-    """Control steps of one branch of `ValueGreedyPolicy`: l * L + T."""
-    return int(lookahead) * int(hold) + int(tail)
 
 
 def noise_draws(
@@ -44,6 +41,18 @@ def noise_draws(
 def action_sequences(n_actions: int, lookahead: int) -> np.ndarray:
     """All (n_actions ** lookahead, lookahead) sequences, the first action varying slowest."""
     return np.array(list(itertools.product(range(n_actions), repeat=lookahead)), dtype=np.intp)
+
+
+def _check_counts(hold: Any, tail: Any, tail_top: Any) -> None:
+    """A ValueError for a hold, tail or tail_top that is not an integer in range."""
+    for name, number, low, unit in (
+        ("hold", hold, 1, "control steps per action"),
+        ("tail", tail, 0, "control steps after the look-ahead"),
+        ("tail_top", tail_top, 0, "continuations per first action; 0: all"),
+    ):
+        integer = isinstance(number, (int, np.integer)) and not isinstance(number, bool)
+        if not integer or number < low:
+            raise ValueError(f"{name} must be an integer >= {low} ({unit}), got {number!r}.")
 
 
 class ValueGreedyPolicy:
@@ -105,14 +114,7 @@ class ValueGreedyPolicy:
         tail_top: int = 0,
         neutral: int | None = None,
     ) -> None:
-        for name, number, low, unit in (
-            ("hold", hold, 1, "control steps per action"),
-            ("tail", tail, 0, "control steps after the look-ahead"),
-            ("tail_top", tail_top, 0, "continuations per first action; 0: all"),
-        ):
-            integer = isinstance(number, (int, np.integer)) and not isinstance(number, bool)
-            if not integer or number < low:
-                raise ValueError(f"{name} must be an integer >= {low} ({unit}), got {number!r}.")
+        _check_counts(hold, tail, tail_top)
         self.model = model
         self.value = value
         self.features = features
@@ -143,19 +145,7 @@ class ValueGreedyPolicy:
         self.n_sequences = len(sequences)
         continuations = self.n_sequences // self.n_actions
         self.tail_top = int(tail_top) if self.tail and 0 < tail_top < continuations else 0
-        if noise is None:
-            self.n_draws = 1
-            self._noise = None
-        else:
-            noise = np.asarray(noise, dtype=float)
-            if noise.ndim != 3 or noise.shape[1] != self.horizon:
-                raise ValueError(
-                    f"noise must have shape (k, lookahead * hold + tail={self.horizon}, "
-                    f"noise_dim), got {noise.shape}."
-                )
-            self.n_draws = len(noise)
-            # Branch b = sequence b // k under draw b % k.
-            self._noise = np.ascontiguousarray(np.tile(noise, (self.n_sequences, 1, 1)))
+        self.n_draws, self._noise = self._tiled_noise(noise)
         self._sequences = np.ascontiguousarray(np.repeat(sequences, self.n_draws, axis=0))
         # Weight of one failing draw: more than all goal draws and any spread of U together.
         self._fail_weight = float(self.n_draws + 1)
@@ -166,6 +156,19 @@ class ValueGreedyPolicy:
             head_noise = None if self._noise is None else self._noise[:, :head]
             self._heads = model.branches(self._sequences[:, :head], head_noise, final_only=True)
             self._draw_rows = np.arange(self.n_draws)
+
+    def _tiled_noise(self, noise: np.ndarray | None) -> tuple[int, np.ndarray | None]:
+        """(k, the draws tiled over the sequences: branch b = sequence b // k under draw
+        b % k), or (1, None) without noise."""
+        if noise is None:
+            return 1, None
+        noise = np.asarray(noise, dtype=float)
+        if noise.ndim != 3 or noise.shape[1] != self.horizon:
+            raise ValueError(
+                f"noise must have shape (k, lookahead * hold + tail={self.horizon}, "
+                f"noise_dim), got {noise.shape}."
+            )
+        return len(noise), np.ascontiguousarray(np.tile(noise, (self.n_sequences, 1, 1)))
 
     @property
     def n_branches(self) -> int:
@@ -219,30 +222,3 @@ class ValueGreedyPolicy:
         if self.neutral is not None and best[self.neutral]:
             return self.neutral
         return int(np.argmax(best))
-
-
-class QGreedyPolicy:
-    """pi_Q (Eq. 11): argmax_a Q(s, a), one ``decision_function`` call on all actions.
-
-    Args:
-      q: Q on (state, action) feature rows, e.g. a fitted RankSVM's ``decision_function``.
-      features: The observation-to-feature map of the state part.
-      action_features: (n_actions, action_dim) the action part of each action's row.
-    """
-
-    def __init__(self, q: Scorer, features: StateFeatures, action_features: np.ndarray) -> None:
-        self.q = q
-        self.features = features
-        self.action_features = np.asarray(action_features, dtype=float)
-        self.n_actions = len(self.action_features)
-        self._rows = np.empty((self.n_actions, features.dim + self.action_features.shape[1]))
-        self._rows[:, features.dim :] = self.action_features
-
-    def action_scores(self, observation: np.ndarray) -> np.ndarray:
-        rows = self._rows.copy()
-        rows[:, : self.features.dim] = self.features(np.asarray(observation, dtype=float))
-        return np.asarray(self.q(rows), dtype=float)
-
-    def __call__(self, observation: np.ndarray) -> int:
-        """The action index pi_Q(observation) for a flat observation."""
-        return int(np.argmax(self.action_scores(observation)))
