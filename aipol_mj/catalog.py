@@ -1,4 +1,11 @@
-"""Every task of the command line, by name, with the facts `aipol-mj tasks` prints.
+"""The domain registry: every task, by name, with its light facts.
+
+One entry per task (`TASKS`) says where the task comes from (the suite module that defines its
+domain, the reference equations, dm_control), its gymnasium id and the facts `aipol-mj tasks`
+prints. The suite's domains (``aipol_mj.suite``), the gymnasium ids (``aipol_mj.gym``), the
+command line's help and its task list are all read from here: a new suite domain is its
+module in ``aipol_mj/suite/`` (beside its XML) and its entries below (and its recipe in the
+agent's config).
 
 This module imports nothing but the standard library: the command line resolves and checks a
 task name, and lists the tasks, without loading MuJoCo or dm_control (a second or more). The
@@ -21,7 +28,7 @@ PREFIX = "dm_control/"
 #: The paper's own bicycle (Randlov & Alstrom's equations), not an MJCF task.
 REFERENCE_TASK = ("reference/bicycle", "balance")
 
-_SUITE, _REFERENCE, _DM_CONTROL = (
+SUITE, REFERENCE, DM_CONTROL = (
     "suite", "the paper's bicycle (equations; no rendering)", "dm_control",
 )
 _BICYCLE_ACTIONS = ((-2.0, 0.0), (2.0, 0.0), (0.0, -0.02), (0.0, 0.02), (0.0, 0.0))
@@ -42,6 +49,16 @@ class TaskEntry:
     action_names: tuple[str, ...] | None
     control_timestep: float
     episode_steps: int | None
+    #: The module that defines the domain (a suite module's ``SUITE`` holds its tasks; a
+    #: reference module's ``load`` builds its task); None for dm_control's.
+    module: str | None = None
+    #: The gymnasium id's name (``aipol_mj/<gym_name>-v0``), or None for no gymnasium id.
+    gym_name: str | None = None
+
+    @property
+    def gym_id(self) -> str | None:
+        """The gymnasium id, ``aipol_mj/<gym_name>-v0``, or None."""
+        return None if self.gym_name is None else f"aipol_mj/{self.gym_name}-v0"
 
     @property
     def name(self) -> str:
@@ -49,7 +66,7 @@ class TaskEntry:
         return f"{self.domain}/{self.task}"
 
     def facts(self) -> dict[str, Any]:
-        """The JSON-ready facts of `aipol_mj.cli.task_facts`, read from no environment."""
+        """The JSON-ready facts of `aipol_mj.suite.environment.task_facts`, read from no env."""
         steps = self.episode_steps
         return {
             "actions": [list(row) for row in self.actions],
@@ -61,17 +78,19 @@ class TaskEntry:
 
 
 def _dm(domain: str, task: str, actions, dt: float) -> TaskEntry:
-    return TaskEntry(PREFIX + domain, task, _DM_CONTROL, actions, None, dt, 1000)
+    return TaskEntry(PREFIX + domain, task, DM_CONTROL, actions, None, dt, 1000)
 
 
 #: In the order of `aipol-mj tasks`: the suite's (sorted), the reference bicycle, dm_control's.
 TASKS: tuple[TaskEntry, ...] = (
-    TaskEntry("bicycle", "balance", _SUITE, _BICYCLE_ACTIONS, _BICYCLE_NAMES, 0.01, 30_000),
-    TaskEntry("mountain_car", "climb", _SUITE, _UNIT, ("backward", "neutral", "forward"),
-              0.02, 1000),
-    TaskEntry("pendulum", "swingup", _SUITE, _UNIT, ("negative", "neutral", "positive"),
-              0.05, 400),
-    TaskEntry(*REFERENCE_TASK, _REFERENCE, _BICYCLE_ACTIONS, _BICYCLE_NAMES, 0.01, 30_000),
+    TaskEntry("bicycle", "balance", SUITE, _BICYCLE_ACTIONS, _BICYCLE_NAMES, 0.01, 30_000,
+              "aipol_mj.suite.bicycle", "Bicycle"),
+    TaskEntry("mountain_car", "climb", SUITE, _UNIT, ("backward", "neutral", "forward"),
+              0.02, 1000, "aipol_mj.suite.mountain_car", "MountainCar"),
+    TaskEntry("pendulum", "swingup", SUITE, _UNIT, ("negative", "neutral", "positive"),
+              0.05, 400, "aipol_mj.suite.pendulum", "Pendulum"),
+    TaskEntry(*REFERENCE_TASK, REFERENCE, _BICYCLE_ACTIONS, _BICYCLE_NAMES, 0.01, 30_000,
+              "aipol_mj.reference.bicycle", "ReferenceBicycle"),
     _dm("cartpole", "balance", _LIGHT, 0.01),
     _dm("cartpole", "swingup", _UNIT, 0.01),
     _dm("pendulum", "swingup", _UNIT, 0.02),
@@ -95,6 +114,12 @@ def all_tasks() -> list[tuple[str, str, str]]:
     """(domain, task, where it comes from) of every task: the suite's, the paper's reference
     bicycle, and dm_control's made AIPoL-ready."""
     return [(entry.domain, entry.task, entry.source) for entry in TASKS]
+
+
+def modules(source: str) -> dict[str, str]:
+    """{domain: the module that defines it} of the domains from ``source`` (`SUITE`,
+    `REFERENCE`), in the order of `TASKS`."""
+    return {e.domain: e.module for e in TASKS if e.source == source and e.module}
 
 
 def entry(domain: str, task: str) -> TaskEntry:

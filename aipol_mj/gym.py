@@ -48,22 +48,16 @@ import gymnasium
 import numpy as np
 from gymnasium import error, spaces
 
-from aipol_mj import suite
+from aipol_mj import catalog, suite
+from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
-from aipol_mj.suite.environment import camera_names, check_start, started_from
+from aipol_mj.suite.environment import camera_names, check_start, has_mjcf, started_from
 
-ENV_IDS = {
-    "aipol_mj/MountainCar-v0": ("mountain_car", "climb"),
-    "aipol_mj/Pendulum-v0": ("pendulum", "swingup"),
-    "aipol_mj/Bicycle-v0": ("bicycle", "balance"),
-    "aipol_mj/ReferenceBicycle-v0": ("reference/bicycle", "balance"),
-}
+#: The gymnasium ids and their tasks, as the domain registry (`aipol_mj.catalog`) names them.
+ENV_IDS = {entry.gym_id: (entry.domain, entry.task) for entry in catalog.TASKS if entry.gym_id}
 #: Episode lengths of the ids, in control steps (the tasks' default time limits).
 MAX_EPISODE_STEPS = {
-    "aipol_mj/MountainCar-v0": 1_000,
-    "aipol_mj/Pendulum-v0": 400,
-    "aipol_mj/Bicycle-v0": 30_000,
-    "aipol_mj/ReferenceBicycle-v0": 30_000,
+    entry.gym_id: entry.episode_steps for entry in catalog.TASKS if entry.gym_id
 }
 #: (low, high) of the observation entries the physics bounds, per task; others are unbounded.
 #: The car: its slide's limits [-1.2, 0.6] plus the soft wall's give (measured <= 0.02 m at
@@ -120,7 +114,7 @@ class SuiteEnv(gymnasium.Env):
         self.physics = self._env.physics
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self._env.control_timestep())}
         # The reference tasks are equations, with no MuJoCo model to draw.
-        self._mujoco = hasattr(self.physics, "model")
+        self._mujoco = has_mjcf(self._env)
         self._camera: str | int | None = None
         if self._mujoco:
             visual = self.physics.model.vis.global_
@@ -184,7 +178,7 @@ class SuiteEnv(gymnasium.Env):
             return None
         start = options["start"]
         if not isinstance(start, str):
-            starts = ", ".join(map(repr, getattr(self.task, "STARTS", ())))
+            starts = ", ".join(map(repr, self.task.STARTS))
             raise ValueError(f"reset option 'start' must be a start name; valid: {starts}.")
         check_start(self._env, start)
         return start
@@ -236,8 +230,9 @@ class SuiteEnv(gymnasium.Env):
         else:  # the reference simulator keeps no clock
             elapsed = self._steps * float(self._env.control_timestep())
         info: dict[str, Any] = {"time": elapsed}
-        if hasattr(self.task, "success"):
-            info["success"] = bool(self.task.success)
+        success = protocol.success(self.task)
+        if success is not None:
+            info["success"] = success
         return info
 
     def render(self):

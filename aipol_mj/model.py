@@ -30,7 +30,7 @@ from mujoco import rollout
 from aipol_mj.prediction import Prediction
 from aipol_mj.suite.common import SensorObservation, flatten_observation
 from aipol_mj.suite.environment import INTEGRATION_STATE, integration_state, n_sub_steps
-from aipol_mj.suite.protocol import check_task, noise_dim
+from aipol_mj.suite.protocol import check_task, noise_dim, sensor_observation
 
 _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 #: ``nthread`` may be at most this many times the usable CPUs: more threads cannot run at
@@ -192,10 +192,8 @@ class TransitionModel:
         self.legacy_step = bool(getattr(env.physics, "legacy_step", True))
         # One call at a time: the rollout buffers, MjData and StateObservation are shared.
         self._lock = threading.Lock()
-        if getattr(task, "sensor_observation", None) is not None:  # optional, protocol.OPTIONAL
-            self.observation_map = task.sensor_observation(env.physics)
-        else:
-            self.observation_map = StateObservation(env)
+        own = sensor_observation(task, env.physics)  # optional, protocol.OPTIONAL
+        self.observation_map = StateObservation(env) if own is None else own
         self.nstate = mujoco.mj_stateSize(self._model, INTEGRATION_STATE)
         self._physics_columns = _state_columns(self._model, _FULLPHYSICS)
         self._warmstart_columns = _state_columns(self._model, _WARMSTART)

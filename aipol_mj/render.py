@@ -21,6 +21,7 @@ from dm_control.rl import control
 from PIL import Image, ImageDraw, ImageFont
 from tqdm import tqdm
 
+from aipol_mj.suite import protocol
 from aipol_mj.suite.common import load_before_gl
 from aipol_mj.suite.environment import (
     camera_names,
@@ -105,12 +106,12 @@ def task_status(env: control.Environment) -> str | None:
     """The task's own measure now, in words: 'up' or 'down' (a task with an up-state), 'goal
     reached', 'fallen'; None for a task that declares none (dm_control's)."""
     task = env.task
-    if hasattr(task, "up") and hasattr(task, "steps_up"):
-        return "up" if task.steps_up else "down"
+    if protocol.has_up_state(task):
+        return "up" if protocol.steps_up(task) else "down"
     observation = flat_observation(env)[None]
-    if hasattr(task, "goal_reached") and task.goal_reached(observation)[0]:
+    if protocol.goal_reached(task, observation)[0]:
         return "goal reached"
-    if hasattr(task, "failed") and task.failed(observation)[0]:
+    if protocol.failed(task, observation)[0]:
         return "fallen"
     return None
 

@@ -55,9 +55,9 @@ from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.sweep import available_cpus, local_pool
-from aipol_mj.suite.common import DiscreteActionTask
+from aipol_mj.suite import protocol
 from aipol_mj.suite.dm_control_tasks import AIPoLTask
-from aipol_mj.suite.environment import flat_observation, seed_task
+from aipol_mj.suite.environment import episode_steps, flat_observation, seed_task
 from aipol_mj.validation import validate_choice
 
 CRITERIA = ("goal", "balance", "swing_up", "return")
@@ -77,10 +77,9 @@ def success_criterion(task) -> str:
     success, only a reward), 'swing_up' with an up-state, 'goal' with a goal, else 'balance'."""
     if isinstance(task, AIPoLTask):
         return "return"
-    if hasattr(task, "up") and hasattr(task, "success"):
+    if protocol.has_up_state(task):
         return "swing_up"
-    goal = getattr(type(task), "goal_reached", None)
-    if goal is not None and goal is not DiscreteActionTask.goal_reached:
+    if protocol.has_goal(task):
         return "goal"
     return "balance"
 
@@ -111,7 +110,8 @@ def run_episode(
     episode_return = 0.0
     bar = None
     if progress is not False:
-        total = min(getattr(env, "_step_limit", np.inf), limit)
+        steps = episode_steps(env)
+        total = min(np.inf if steps is None else steps, limit)
         bar = tqdm(total=None if np.isinf(total) else int(total), desc="episode", unit="step",
                    leave=False, disable=None if progress is None else False)
     try:
@@ -123,8 +123,8 @@ def run_episode(
             episode_return += float(time_step.reward or 0.0)
             observations.append(flat_observation(env))
             if criterion == "swing_up":
-                successes.append(bool(task.success))
-                streaks.append(int(task.steps_up))
+                successes.append(bool(protocol.success(task)))
+                streaks.append(protocol.steps_up(task))
             if bar is not None:
                 bar.update()
     finally:
@@ -160,8 +160,8 @@ def _diverged(seed: int, error: control.PhysicsError) -> dict[str, Any]:
 def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
     steps = len(observations) - 1
     after = observations[1:]
-    failures = np.flatnonzero(task.failed(after)) if hasattr(task, "failed") else np.empty(0)
-    goals = np.flatnonzero(task.goal_reached(after)) if hasattr(task, "goal_reached") else []
+    failures = np.flatnonzero(protocol.failed(task, after))
+    goals = np.flatnonzero(protocol.goal_reached(task, after))
     goal_reached = len(goals) > 0
     record: dict[str, Any] = {
         "steps": steps,
@@ -184,7 +184,7 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
             record["time_first_up"] = (first + 2 - streaks[first]) * dt
         # The up run the episode ends in: the streak after the last step.
         final = streaks[-1] if streaks else 0
-        record["stayed_up"] = bool(first is not None and final >= getattr(task, "up_steps", 1))
+        record["stayed_up"] = bool(first is not None and final >= protocol.up_steps(task))
         if record["stayed_up"]:
             record["time_to_up"] = (len(observations) - final) * dt
         record["success"] = record["stayed_up"]

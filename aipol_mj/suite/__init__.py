@@ -14,16 +14,22 @@ tasks given by their equations (``'reference/bicycle'``, the paper's own bicycle
 from __future__ import annotations
 
 import collections
+import importlib
 import inspect
 from collections.abc import Mapping
 
 from dm_control.rl import control
 
+from aipol_mj import catalog
 from aipol_mj.reference import bicycle as reference_bicycle
-from aipol_mj.suite import bicycle, common, dm_control_tasks, mountain_car, pendulum
+from aipol_mj.suite import common, dm_control_tasks
 from aipol_mj.validation import validate_bool, validate_choice, validate_number
 
-_DOMAINS = {"bicycle": bicycle, "mountain_car": mountain_car, "pendulum": pendulum}
+#: The suite's domains, as the domain registry (`aipol_mj.catalog`) lists their modules.
+_DOMAINS = {
+    domain: importlib.import_module(module)
+    for domain, module in catalog.modules(catalog.SUITE).items()
+}
 
 
 def _tasks_by_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -39,7 +45,12 @@ BENCHMARKING = _tasks_by_tag("benchmarking")
 #: dm_control's own tasks that ``load`` makes AIPoL-ready, as ("dm_control/<domain>", task).
 DM_CONTROL_TASKS = dm_control_tasks.TASKS
 #: The tasks given by their equations (``aipol_mj.reference``): their factories by name.
-_REFERENCE = {"reference/bicycle": {"balance": reference_bicycle.load}}
+_REFERENCE: dict[str, dict] = {}
+for _entry in catalog.TASKS:
+    if _entry.source == catalog.REFERENCE:
+        _REFERENCE.setdefault(_entry.domain, {})[_entry.task] = importlib.import_module(
+            _entry.module).load
+del _entry
 #: Those tasks, as ("reference/<domain>", task).
 REFERENCE_TASKS = tuple(
     (domain, task) for domain, tasks in _REFERENCE.items() for task in sorted(tasks)

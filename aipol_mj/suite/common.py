@@ -341,6 +341,8 @@ class DiscreteActionTask(base.Task):
         """Whether each flat observation (..., obs_dim) ends the episode in the goal."""
         return np.zeros(np.shape(observations)[:-1], dtype=bool)
 
+    goal_reached.never = True  # no goal of its own (`protocol.has_goal`)
+
     def failed(self, observations: np.ndarray) -> np.ndarray:
         """Whether each flat observation (..., obs_dim) ends the episode in failure."""
         return np.zeros(np.shape(observations)[:-1], dtype=bool)

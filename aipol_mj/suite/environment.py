@@ -8,7 +8,9 @@ baselines, the renderer and the evaluation read an environment the same way.
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -103,10 +105,39 @@ def started_from(env: control.Environment, start: str) -> Iterator[control.Envir
 def flat_observation(env: control.Environment) -> np.ndarray:
     """The flat observation of the env's current physics (dm_control's key order)."""
     task, physics = env.task, env.physics
-    own = getattr(task, "flat_observation", None)  # optional, see protocol.OPTIONAL
+    own = protocol.flat_observation(task, physics)  # optional, see protocol.OPTIONAL
     if own is not None:
-        return np.array(own(physics), dtype=float)
+        return own
     return flatten_observation(task.get_observation(physics))
+
+
+def has_mjcf(env) -> bool:
+    """Whether ``env``'s physics is a MuJoCo model (to render, to copy); the reference
+    bicycle's is its equations."""
+    return hasattr(getattr(env, "physics", None), "model")
+
+
+def episode_steps(env) -> int | None:
+    """The control steps of ``env``'s episode (its time limit), or None without a limit.
+    dm_control's Environment and the reference bicycle both keep it as ``_step_limit``."""
+    steps = float(getattr(env, "_step_limit", math.inf))
+    return int(steps) if math.isfinite(steps) else None
+
+
+def task_facts(env) -> dict[str, Any]:
+    """The JSON-ready facts of a task that `aipol-mj tasks` prints: its actions (and their
+    names), control step and episode length (`aipol_mj.catalog` holds the same of every
+    task, for `tasks` to load none; a test holds them equal)."""
+    dt = float(env.control_timestep())
+    steps = episode_steps(env)
+    names = protocol.action_names(env.task)
+    return {
+        "actions": np.asarray(env.task.actions).tolist(),
+        "action_names": list(names) if names else None,
+        "control_timestep": dt,
+        "episode_steps": steps,
+        "episode_seconds": steps * dt if steps is not None else None,
+    }
 
 
 def integration_state(physics) -> np.ndarray:

@@ -3,7 +3,8 @@
 Every task of this suite offers it (`aipol_mj.suite.common.DiscreteActionTask`), and
 `aipol_mj.suite.dm_control_tasks.AIPoLTask` adds it to any dm_control ``base.Task``. A task
 is checked once (`check_task`), and every member it lacks is named in one error. The optional
-members have the defaults of `OPTIONAL`, read through the accessors below and nowhere else.
+members have the defaults of `OPTIONAL`, and the success measures of a task with an up-state
+those of `SUCCESS_MEASURES`; both are read through the accessors below and nowhere else.
 """
 
 from __future__ import annotations
@@ -53,6 +54,17 @@ OPTIONAL = {
     "angle_columns": "no (cos, sin) angle pairs",
     "sensor_observation": "observations read back through get_observation",
     "flat_observation": "the flattened get_observation",
+    "ACTION_NAMES": "no names: the actions are shown as their rows",
+}
+
+#: The success measures of a task with an up-state (the pendulum): read by the evaluation,
+#: the renderer's label and the gymnasium env's ``info``; a task without them has none.
+SUCCESS_MEASURES = {
+    "up": "none: (observations (..., obs_dim) -> (...) bool) whether each is in the up-state",
+    "steps_up": "the current run of up steps, the start included (read after each step)",
+    "success": "True once the task's own success happened in this episode (e.g. up for "
+               "up_steps steps)",
+    "up_steps": "1: the run of up steps that success needs",
 }
 
 
@@ -125,3 +137,65 @@ def angle_columns(task: Any) -> np.ndarray:
     """(k, 2) indices of the flat observation's (cos, sin) angle pairs."""
     pairs = _optional(task, "angle_columns")
     return np.asarray(np.empty((0, 2)) if pairs is None else pairs, np.intp).reshape(-1, 2)
+
+
+def action_names(task: Any) -> tuple[str, ...] | None:
+    """The names of the task's actions, one per row of ``actions``, or None."""
+    names = tuple(getattr(task, "ACTION_NAMES", None) or ())
+    return names if names and len(names) == len(task.actions) else None
+
+
+def sensor_observation(task: Any, physics: Any):
+    """The task's own observation map of ``physics`` (``sensor_observation``), or None."""
+    own = getattr(task, "sensor_observation", None)
+    return None if own is None else own(physics)
+
+
+def flat_observation(task: Any, physics: Any) -> np.ndarray | None:
+    """The task's own flat observation of ``physics`` (``flat_observation``), or None."""
+    own = getattr(task, "flat_observation", None)
+    return None if own is None else np.array(own(physics), dtype=float)
+
+
+def has_goal(task: Any) -> bool:
+    """Whether the task declares a goal of its own (a ``goal_reached`` other than never)."""
+    own = getattr(type(task), "goal_reached", None)
+    return own is not None and not getattr(own, "never", False)
+
+
+def failed(task: Any, observations: np.ndarray) -> np.ndarray:
+    """Whether each flat observation (..., obs_dim) ends the episode in failure (never for a
+    task without ``failed``)."""
+    own = getattr(task, "failed", None)
+    if own is None:
+        return np.zeros(np.shape(observations)[:-1], dtype=bool)
+    return np.asarray(own(observations), dtype=bool)
+
+
+def has_up_state(task: Any) -> bool:
+    """Whether the task has an up-state and its success measures (`SUCCESS_MEASURES`)."""
+    return callable(getattr(task, "up", None)) and hasattr(task, "success")
+
+
+def up(task: Any, observations: np.ndarray) -> np.ndarray:
+    """Whether each flat observation is in the task's up-state (never without one)."""
+    if not has_up_state(task):
+        return np.zeros(np.shape(observations)[:-1], dtype=bool)
+    return np.asarray(task.up(observations), dtype=bool)
+
+
+def steps_up(task: Any) -> int:
+    """The task's current run of up steps (0 without an up-state)."""
+    return int(getattr(task, "steps_up", 0) or 0)
+
+
+def success(task: Any) -> bool | None:
+    """Whether the task's own success happened in this episode; None for a task that
+    declares no success measure."""
+    value = getattr(task, "success", None)
+    return None if value is None else bool(value)
+
+
+def up_steps(task: Any) -> int:
+    """The run of up steps the task's success needs (1 by default)."""
+    return int(getattr(task, "up_steps", 1) or 1)
