@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 
 from aipol_mj import experiments
-from aipol_mj.cli import experiment_parser, parse_list, run_experiment
 from aipol_mj.experiments.scripts import run_script
+from aipol_mj.scripts import experiment_parser, parse_list, run_experiment
 
 
 def _names(text):

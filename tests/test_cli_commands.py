@@ -9,7 +9,9 @@ import pytest
 
 import aipol_mj
 from aipol_mj import suite
-from aipol_mj.cli import all_tasks, format_summary, main
+from aipol_mj.catalog import all_tasks
+from aipol_mj.cli import main
+from aipol_mj.cli.evaluate import format_summary
 
 
 def test_version_prints_the_package_version(capsys):

@@ -71,12 +71,12 @@ def test_video_seconds_must_be_positive(tmp_path, seconds):
 
 
 def test_evaluate_max_steps_must_be_positive():
-    with mock.patch.object(cli, "iter_trials", _fail):
+    with mock.patch.object(cli.evaluate, "iter_trials", _fail):
         _refused(["evaluate", "mountain_car", "--runs", "1", "--max-steps", "0"], "--max-steps")
 
 
 def test_unwritable_json_is_refused_before_the_runs():
-    with mock.patch.object(cli, "iter_trials", _fail):
+    with mock.patch.object(cli.evaluate, "iter_trials", _fail):
         _refused(["evaluate", "mountain_car", "--runs", "1", "--json", "/proc/x.json"],
                  "/proc/x.json")
 
@@ -175,17 +175,17 @@ _NUMERIC = [
     (["tour", "--out", "{tmp}"], "--seed", "seed",
      "aipol_mj.render.named_policy", lambda a, k: a[2]),
     (["reproduce", "--quick", "--out", "{tmp}"], "--workers", "positive",
-     "aipol_mj.cli.reproduce", lambda a, k: k["workers"]),
+     "aipol_mj.scripts.reproduce", lambda a, k: k["workers"]),
     (["train", "mountain_car", "--out", "{tmp}/a.npz"], "--seed", "seed",
      "aipol_mj.aipol.AIPoL.fit", lambda a, k: k["seed"]),
     (["evaluate", "mountain_car"], "--runs", "positive",
-     "aipol_mj.cli.iter_trials", lambda a, k: a[3]),
+     "aipol_mj.cli.evaluate.iter_trials", lambda a, k: a[3]),
     (["evaluate", "mountain_car", "--runs", "1"], "--max-steps", "positive",
-     "aipol_mj.cli.iter_trials", lambda a, k: k["max_steps"]),
+     "aipol_mj.cli.evaluate.iter_trials", lambda a, k: k["max_steps"]),
     (["evaluate", "mountain_car", "--runs", "1"], "--jobs", "positive",
-     "aipol_mj.cli.iter_trials", lambda a, k: k["n_jobs"]),
+     "aipol_mj.cli.evaluate.iter_trials", lambda a, k: k["n_jobs"]),
     (["evaluate", "mountain_car", "--runs", "1"], "--seed", "seed",
-     "aipol_mj.cli.iter_trials", lambda a, k: k["seed"]),
+     "aipol_mj.cli.evaluate.iter_trials", lambda a, k: k["seed"]),
 ]
 
 _VALUES = st.one_of(
@@ -242,8 +242,9 @@ def test_set_true_is_not_a_number(field):
 
 def test_summary_table_counts_diverged_runs():
     summary = {"runs": 3, "successes": 1, "diverged": 1, "steps": None}
-    assert "diverged (failed runs)       1 / 3" in cli.format_summary(summary)
-    assert "diverged" not in cli.format_summary({"runs": 1, "successes": 1, "diverged": 0})
+    assert "diverged (failed runs)       1 / 3" in cli.evaluate.format_summary(summary)
+    assert "diverged" not in cli.evaluate.format_summary(
+        {"runs": 1, "successes": 1, "diverged": 0})
 
 
 def test_a_task_kwarg_beyond_float_range_is_a_message():

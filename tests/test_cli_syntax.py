@@ -9,8 +9,10 @@ from unittest import mock
 
 import pytest
 
-from aipol_mj import catalog, cli
+from aipol_mj import catalog, cli, scripts
 from aipol_mj.aipol import AIPoL
+from aipol_mj.cli import _common
+from aipol_mj.cli.evaluate import format_summary
 
 HEAVY = ("mujoco", "dm_control", "sklearn", "matplotlib", "scipy")
 
@@ -103,12 +105,18 @@ def test_python_dash_m_runs_the_command():
 
 
 def test_the_catalog_holds_the_suites_tasks_and_facts():
-    from aipol_mj import suite
+    from aipol_mj import gym, suite
+    from aipol_mj.suite.environment import task_facts
 
     names = [(d, t) for d, t, _ in catalog.all_tasks()]
     assert names == [*suite.ALL_TASKS, *suite.REFERENCE_TASKS, *suite.DM_CONTROL_TASKS]
     for entry in catalog.TASKS:
-        assert entry.facts() == cli.task_facts(cli.load_task(entry.domain, entry.task)), entry
+        env = suite.load(entry.domain, entry.task, task_kwargs={"random": 0})
+        assert entry.facts() == task_facts(env), entry
+    # The gymnasium ids are the registry's, with its episode lengths.
+    assert {gym.ENV_IDS[e.gym_id]: gym.MAX_EPISODE_STEPS[e.gym_id] for e in catalog.TASKS
+            if e.gym_id} == {(e.domain, e.task): e.episode_steps for e in catalog.TASKS
+                             if e.gym_id}
 
 
 def test_the_parsers_offer_what_the_modules_define():
@@ -116,9 +124,9 @@ def test_the_parsers_offer_what_the_modules_define():
     from aipol_mj.experiments.sweep import BACKENDS
     from aipol_mj.suite.dm_control_tasks import PREFIX
 
-    assert cli.EXPERIMENT_NAMES == experiments.EXPERIMENTS
-    assert cli.BACKENDS == BACKENDS and cli.NAMED_POLICIES == render.NAMED_POLICIES
-    assert cli.VIDEO_EXTENSIONS == tuple(render.VIDEO_CODECS) and catalog.PREFIX == PREFIX
+    assert scripts.EXPERIMENT_NAMES == experiments.EXPERIMENTS
+    assert scripts.BACKENDS == BACKENDS and _common.NAMED_POLICIES == render.NAMED_POLICIES
+    assert _common.VIDEO_EXTENSIONS == tuple(render.VIDEO_CODECS) and catalog.PREFIX == PREFIX
 
 
 # One task syntax: DOMAIN [TASK], or the id that `tasks` prints ---------------------------
@@ -179,7 +187,7 @@ def test_an_agent_file_needs_neither_domain_nor_runs(tmp_path):
     parser = cli.build_parser()
     args = parser.parse_args(["evaluate", "--agent", "car.npz"])
     assert (args.domain, args.task, args.runs) == (None, None, 1)
-    cli._resolve_task(args, agent_names_it=True)  # the file names the task: left to it
+    _common.resolve_task(args, agent_names_it=True)  # the file names the task: left to it
     assert (args.domain, args.task) == (None, None)
     video = parser.parse_args(["video", "mountain_car", "--agent", "a.npz", "--out", "v.mp4"])
     assert (video.domain, video.task) == ("mountain_car", None)  # no "required: task"
@@ -213,10 +221,24 @@ def test_random_is_not_a_task_kwarg_but_the_seed(tmp_path, command):
     assert not list(tmp_path.iterdir())
 
 
-def test_jobs_with_an_agent_file_is_refused_before_any_episode(agent_file):
-    with mock.patch("aipol_mj.experiments.evaluation.run_episode", _fail):
-        _refused(["evaluate", "mountain_car", "--agent", str(agent_file), "--runs", "6",
-                  "--jobs", "2"], "--jobs", "--agent")
+_TIMINGS = ("decision_us", "decision_mean_us")
+
+
+def _records(path):
+    return [{k: v for k, v in r.items() if k not in _TIMINGS}
+            for r in json.loads(path.read_text())["runs"]]
+
+
+def test_jobs_with_an_agent_file_play_the_episodes_in_parallel_as_in_serial(agent_file,
+                                                                           tmp_path):
+    serial, parallel = tmp_path / "serial.json", tmp_path / "parallel.json"
+    argv = ["evaluate", "--agent", str(agent_file), "--runs", "6", "--seed", "3",
+            "--max-steps", "40"]
+    assert _run([*argv, "--json", str(serial)])[0] == 0
+    assert _run([*argv, "--jobs", "2", "--json", str(parallel)])[0] == 0
+    records = _records(serial)
+    assert [r["seed"] for r in records] == [3, 4, 5, 6, 7, 8]
+    assert _records(parallel) == records
 
 
 def test_a_video_of_the_reference_bicycle_is_a_clear_error(tmp_path):
@@ -241,7 +263,7 @@ def test_the_table_writes_whole_numbers_as_integers():
     stats = {"mean": 30000.0, "median": 30000.0, "min": 29990.0, "max": 30000.0}
     summary = {"runs": 2, "successes": 2, "criterion": "balance", "steps_balanced": stats,
                "decision_us": {"mean": 2512.25, "median": 0.4375, "min": 12345.6, "max": 7.0}}
-    table = cli.format_summary(summary)
+    table = format_summary(summary)
     assert "e+" not in table
     assert "    30,000     30,000     29,990     30,000" in table
     assert "      2512     0.4375     12,346          7" in table

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import test_sweep
 
-from aipol_mj import cli, experiments, render, suite
+from aipol_mj import catalog, cli, experiments, render, suite
 from aipol_mj.experiments import evaluation, pendulum, sweep
 from aipol_mj.experiments.store import ResultStore, RunRecord
 from aipol_mj.experiments.sweep import Experiment, config_hash, run_sweep
@@ -365,7 +365,7 @@ def test_evaluate_reports_the_mean_decision_cost_beside_the_median(capsys):
     assert record["decision_mean_us"] > 1000 > record["decision_us"]
     summary = evaluation.summarize([record])
     assert summary["decision_mean_us"]["mean"] == pytest.approx(record["decision_mean_us"])
-    assert "decision cost per step (us)" in cli.format_summary(summary)
+    assert "decision cost per step (us)" in cli.evaluate.format_summary(summary)
     assert capsys.readouterr().err == ""  # no step bar unless asked
 
 
@@ -389,8 +389,9 @@ def test_tour_help_gives_its_defaults_and_duration(capsys):
 
 
 def test_tour_gives_every_task_its_return(tmp_path, monkeypatch, capsys):
-    tasks = [t for t in cli.all_tasks() if t[:2] == cli.REFERENCE_TASK or t[0] == "pendulum"]
-    monkeypatch.setattr(cli, "all_tasks", lambda: tasks)
+    tasks = [t for t in catalog.all_tasks()
+             if t[:2] == catalog.REFERENCE_TASK or t[0] == "pendulum"]
+    monkeypatch.setattr(cli.tasks, "all_tasks", lambda: tasks)
     assert cli.main(["tour", "--out", str(tmp_path), "--seconds", "0.2"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert len(summary) == len(tasks) >= 2
@@ -398,7 +399,7 @@ def test_tour_gives_every_task_its_return(tmp_path, monkeypatch, capsys):
     assert "tour" in capsys.readouterr().err  # the bar over the tasks
     # The video's own episode gives the return: the same as an unrendered one.
     (pendulum_task,) = [t for t in tasks if t[0] == "pendulum"]
-    env = cli.load_task(pendulum_task[0], pendulum_task[1], 0)
+    env = suite.load(pendulum_task[0], pendulum_task[1], task_kwargs={"random": 0})
     assert summary["/".join(pendulum_task[:2])]["return"] == pytest.approx(
-        cli._random_episode(env, 0.2, 0)
+        cli.tasks._random_episode(env, 0.2, 0)
     )

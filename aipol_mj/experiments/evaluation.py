@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import collections
 import itertools
+import os
 import time
 from collections.abc import Iterable, Iterator
 from typing import Any
@@ -421,25 +422,82 @@ def iter_trials(
         for s in seeds:
             yield _trial(domain, task, config, s, task_kwargs, max_steps, steps_bar)
 
-    def parallel() -> Iterator[dict[str, Any]]:
-        pool = local_pool(n_jobs)
+    if n_jobs == 1:
+        return serial()
+    return _in_parallel(_trial, ((domain, task, config, s, task_kwargs, max_steps) for s in seeds),
+                        n_jobs)
 
-        def submit(count: int) -> None:
-            for s in itertools.islice(seeds, count):
-                in_flight.append(pool.submit(_trial, domain, task, config, s, task_kwargs,
-                                             max_steps))
 
-        in_flight: collections.deque = collections.deque()
-        submit(2 * n_jobs)
-        finished = False
-        try:
-            while in_flight:
-                record = in_flight.popleft().result()
-                submit(1)
-                yield record
-            finished = True
-        finally:
-            if not finished:  # interrupted: stop the runs in flight too
-                pool.shutdown(wait=False, kill_workers=True)
+def _in_parallel(work, calls: Iterator[tuple], n_jobs: int) -> Iterator[dict[str, Any]]:
+    """``work(*call)`` of each call on `local_pool`'s ``n_jobs`` processes, the results in
+    the calls' order, one at a time as they end. Calls are submitted as they are needed (at
+    most two per process in flight); closing the iterator early stops the calls in flight."""
+    pool = local_pool(n_jobs)
+    in_flight: collections.deque = collections.deque()
 
-    return serial() if n_jobs == 1 else parallel()
+    def submit(count: int) -> None:
+        for call in itertools.islice(calls, count):
+            in_flight.append(pool.submit(work, *call))
+
+    submit(2 * n_jobs)
+    finished = False
+    try:
+        while in_flight:
+            record = in_flight.popleft().result()
+            submit(1)
+            yield record
+        finished = True
+    finally:
+        if not finished:  # interrupted: stop the calls in flight too
+            pool.shutdown(wait=False, kill_workers=True)
+
+
+#: The agent file a worker process of `iter_agent_episodes` has loaded: (key, agent).
+_LOADED: dict[str, tuple[tuple, Any]] = {}
+
+
+def _agent_episode(path: str, task_kwargs: dict, seed: int, criterion: str | None,
+                   max_steps: int | None) -> dict[str, Any]:
+    """One episode of the agent file ``path`` (loaded once per process), as `iter_episodes`
+    records it (module-level: picklable)."""
+    stat = os.stat(path)
+    key = (path, stat.st_mtime_ns, stat.st_size, repr(sorted(task_kwargs.items())))
+    loaded = _LOADED.get("agent")
+    if loaded is None or loaded[0] != key:
+        _LOADED["agent"] = loaded = (key, AIPoL.load(path, task_kwargs=task_kwargs))
+    agent = loaded[1]
+    return next(iter_episodes(agent, agent.env, 1, seed, criterion, max_steps))
+
+
+def iter_agent_episodes(
+    path: str | os.PathLike,
+    episodes: int = 1,
+    seed: int = 0,
+    task_kwargs: dict | None = None,
+    criterion: str | None = None,
+    max_steps: int | None = None,
+    n_jobs: int = 1,
+    step_progress: bool | None = False,
+    agent=None,
+) -> Iterator[dict[str, Any]]:
+    """The records of `iter_episodes` for the agent file ``path`` (`AIPoL.load` with
+    ``task_kwargs``), episodes ``seed`` ... ``seed + episodes - 1``, in order as they end.
+
+    ``n_jobs`` > 1 plays them on processes (the machinery of `iter_trials`): each loads the
+    file once and plays its share of the episodes; the records equal the serial ones (an
+    episode's decisions depend only on its seed), their timings aside. Serial episodes play
+    ``agent`` when given (the file's agent, loaded already), else the file's.
+    """
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}.")
+    # The arguments are checked here, before any work (as `iter_episodes` does).
+    iter_episodes(agent, None, episodes, seed, criterion, max_steps)
+    task_kwargs = dict(task_kwargs or {})
+    n_jobs = min(n_jobs, episodes, available_cpus())
+    if n_jobs == 1:
+        agent = AIPoL.load(path, task_kwargs=task_kwargs) if agent is None else agent
+        return iter_episodes(agent, agent.env, episodes, seed, criterion, max_steps,
+                             step_progress)
+    calls = ((os.fspath(path), task_kwargs, s, criterion, max_steps)
+             for s in range(seed, seed + episodes))
+    return _in_parallel(_agent_episode, calls, n_jobs)
