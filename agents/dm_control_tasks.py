@@ -18,45 +18,31 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from aipol_mj import suite
-from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.experiments.evaluation import constant_pseudo_value
+from aipol_mj.aipol import AIPoLConfig
+from aipol_mj.experiments.evaluation import environment_steps, fit_and_evaluate
 from aipol_mj.experiments.scripts import run_script
-from aipol_mj.suite.environment import seed_task
 
 
 def run(domain: str, task: str, seed: int, constant_u: bool = False) -> dict:
-    """One training and one episode; the record of its return, steps and times."""
+    """One training and one episode (`fit_and_evaluate`); the record of its return, steps
+    and times."""
     env = suite.load(domain, task, task_kwargs={"random": seed})
     config = AIPoLConfig.for_domain(domain, task=task)
-    started = time.perf_counter()
-    agent = AIPoL(config).fit(env, seed=seed)
-    trained = time.perf_counter()
-    if constant_u:
-        agent.set_pseudo_value(constant_pseudo_value)
-    seed_task(env, seed)
-    time_step, total, decisions = env.reset(), 0.0, 0
-    while not time_step.last():
-        time_step = env.step(agent.policy(time_step))
-        total += time_step.reward
-        decisions += 1
-    ended = time.perf_counter()
-    # A near-goal agent's CDs and model queries count too.
-    agents = [agent] + ([agent.near_goal_] if agent.near_goal_ is not None else [])
-    cd_steps = sum(len(cd) - 1 for a in agents for cd in a.counter_demonstrations_)
+    record = fit_and_evaluate(env, config, seed, control_u=constant_u,
+                              measures=environment_steps)
     return {
         "seed": seed,
-        "return": total,
-        "cd_steps": cd_steps,
-        "model_steps": sum(a.transition_model.predicted_steps for a in agents),
-        "train_s": trained - started,
-        "episode_s": ended - trained,
-        "decision_ms": (ended - trained) / decisions * 1e3,
+        "return": record["return"],
+        "cd_steps": record["cd_steps"],
+        "model_steps": record["model_steps"],
+        "train_s": record["train_seconds"],
+        "episode_s": record["steps"] * record["decision_mean_us"] * 1e-6,
+        "decision_ms": record["decision_mean_us"] * 1e-3,
     }
 
 

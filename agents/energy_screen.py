@@ -18,16 +18,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from aipol_mj import suite
-from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.experiments.evaluation import constant_pseudo_value
+from aipol_mj.aipol import AIPoLConfig
+from aipol_mj.experiments.evaluation import fit_and_evaluate
 from aipol_mj.experiments.scripts import run_script
-from aipol_mj.suite.environment import seed_task
+from aipol_mj.suite.environment import episode_steps
 
 RECORD = Path("docs/energy_runs.jsonl")
 # dm_control's recipes as they were when this screen began: every variant is an override of
@@ -201,29 +200,18 @@ def run(variant: str, seed: int, control: bool) -> dict:
         config = AIPoLConfig.for_domain(domain, task=task, **overrides)
     else:
         config = AIPoLConfig.for_domain(domain, **overrides)
-    started = time.perf_counter()
-    agent = AIPoL(config).fit(env, seed=seed)
-    trained = time.perf_counter()
-    if control:
-        agent.set_pseudo_value(constant_pseudo_value)
-    seed_task(env, seed)
-    time_step, total, steps, planning = env.reset(), 0.0, 0, 0.0
-    while not time_step.last():
-        clock = time.perf_counter()
-        action = agent.act_now()
-        planning += time.perf_counter() - clock
-        time_step = env.step(agent.actions_[action])
-        total += time_step.reward or 0.0
-        steps += 1
+    run = fit_and_evaluate(env, config, seed, control_u=control)
+    steps = run["steps"]
     record = {
-        "variant": variant, "seed": seed, "control": control, "return": total,
-        "steps": steps, "train_s": trained - started, "plan_ms": planning / steps * 1e3,
+        "variant": variant, "seed": seed, "control": control, "return": run["return"],
+        "steps": steps, "train_s": run["train_seconds"],
+        "plan_ms": run["decision_mean_us"] * 1e-3,
         "config": overrides, "task_kwargs": task_kwargs,
     }
     if domain == "mountain_car":
         from aipol_targets import CarOptimum  # agents/, beside this script
 
-        record["goal"] = steps < env._step_limit
+        record["goal"] = steps < episode_steps(env)
         known = [
             r["optimum"] for r in records(RECORD)
             if "optimum" in r and r["seed"] == seed and r["task_kwargs"] == task_kwargs

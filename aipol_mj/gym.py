@@ -52,6 +52,7 @@ from aipol_mj import catalog, suite
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 from aipol_mj.suite.environment import camera_names, check_start, has_mjcf, started_from
+from aipol_mj.validation import validate_keys
 
 #: The gymnasium ids and their tasks, as the domain registry (`aipol_mj.catalog`) names them.
 ENV_IDS = {entry.gym_id: (entry.domain, entry.task) for entry in catalog.TASKS if entry.gym_id}
@@ -168,12 +169,7 @@ class SuiteEnv(gymnasium.Env):
             return None
         if not isinstance(options, Mapping):
             raise ValueError(f"options must be a dict or None, got {options!r}.")
-        unknown = sorted(map(repr, set(options) - set(RESET_OPTIONS)))
-        if unknown:
-            raise ValueError(
-                f"Unknown reset option {', '.join(unknown)}; valid: "
-                f"{', '.join(map(repr, RESET_OPTIONS))}."
-            )
+        validate_keys("reset option", options, RESET_OPTIONS)
         if "start" not in options:
             return None
         start = options["start"]

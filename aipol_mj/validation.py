@@ -9,7 +9,7 @@ import math
 import numbers
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,19 @@ def validate_choice(kind: str, value: str, valid: Sequence[str]) -> str:
     if not any(isinstance(value, type(choice)) and value == choice for choice in valid):
         raise ValueError(f"Unknown {kind} {value!r}; valid: {', '.join(map(repr, valid))}.")
     return value
+
+
+def validate_keys(kind: str, value: Any, valid: Sequence[str]) -> dict:
+    """``value``, a mapping whose keys are all in ``valid``, as a dict; else a ValueError
+    naming ``kind``'s unknown keys and the valid ones (or that it must be a dict)."""
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{kind} must be a dict, got {value!r}.")
+    unknown = sorted(map(repr, set(value) - set(valid)))
+    if unknown:
+        raise ValueError(
+            f"Unknown {kind} {', '.join(unknown)}; valid: {', '.join(map(repr, valid))}."
+        )
+    return dict(value)
 
 
 def validate_number(

@@ -15,18 +15,14 @@ microseconds of a decision, of the same number of bare ``mj_step`` calls, and of
 
 from __future__ import annotations
 
-import argparse
-import warnings
-
 import mujoco
 import numpy as np
 from mujoco import rollout
-from threadpoolctl import threadpool_limits
+from table import main_table
 from timing import median_us
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
-from aipol_mj.cli import key_value
 
 TASKS = {
     "mountain_car": ("mountain_car", "climb"),
@@ -100,29 +96,23 @@ def measure(name: str, repeats: int, calls: int = 200, **overrides) -> dict[str,
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--repeats", type=int, default=7)
-    suite_domains = ["mountain_car", "pendulum", "bicycle"]
-    parser.add_argument("--domains", nargs="+", default=suite_domains, choices=list(TASKS))
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", type=key_value,
-                        help="AIPoLConfig overrides, e.g. lookahead=2 tail=10")
-    args = parser.parse_args()
-    overrides = dict(args.set)
-    warnings.filterwarnings("ignore")
-    print(
-        f"{'domain':<28} {'branches':>8} {'mj_steps':>8} {'decision us':>12} "
-        f"{'mj_step us':>11} {'rollout us':>11} {'/ mj_step':>10} {'/ rollout':>10}"
+def _row(domain: str, m: dict) -> str:
+    return (
+        f"{domain:<28} {m['branches']:>8} {m['physics_steps']:>8} "
+        f"{m['decision_us']:>12.1f} {m['mj_step_us']:>11.1f} {m['rollout_us']:>11.1f} "
+        f"{m['decision_us'] / m['mj_step_us']:>10.2f} "
+        f"{m['decision_us'] / m['rollout_us']:>10.2f}"
     )
-    with threadpool_limits(limits=1):
-        for domain in args.domains:
-            m = measure(domain, args.repeats, **overrides)
-            print(
-                f"{domain:<28} {m['branches']:>8} {m['physics_steps']:>8} "
-                f"{m['decision_us']:>12.1f} {m['mj_step_us']:>11.1f} {m['rollout_us']:>11.1f} "
-                f"{m['decision_us'] / m['mj_step_us']:>10.2f} "
-                f"{m['decision_us'] / m['rollout_us']:>10.2f}"
-            )
+
+
+def main() -> None:
+    main_table(
+        __doc__, "--domains", ["mountain_car", "pendulum", "bicycle"], list(TASKS),
+        "e.g. lookahead=2 tail=10",
+        f"{'domain':<28} {'branches':>8} {'mj_steps':>8} {'decision us':>12} "
+        f"{'mj_step us':>11} {'rollout us':>11} {'/ mj_step':>10} {'/ rollout':>10}",
+        measure, _row,
+    )
 
 
 if __name__ == "__main__":

@@ -17,19 +17,16 @@ Targets (issue 16): <= 10 ms of planning per control step on one core at the car
 
 from __future__ import annotations
 
-import argparse
 import time
-import warnings
 
 import mujoco
 import numpy as np
 from mujoco import rollout
-from threadpoolctl import threadpool_limits
+from table import main_table
 from timing import median_us
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
-from aipol_mj.cli import key_value
 
 _INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 _FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -101,28 +98,23 @@ def measure(name: str, repeats: int, steps: int = 300, **overrides) -> dict[str,
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--tasks", nargs="+", default=["dm_control/cartpole:swingup"])
-    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", type=key_value,
-                        help='AIPoLConfig overrides, e.g. planner_options={"sequences": 96}')
-    args = parser.parse_args()
-    overrides = dict(args.set)
-    warnings.filterwarnings("ignore")
-    print(
-        f"{'task':<30} {'branches':>8} {'br-steps':>8} {'replan us':>10} {'ms/step':>8} "
-        f"{'rollout us':>10} {'/ rollout':>9} {'train s':>8} {'episode ms/step':>15}"
+def _row(name: str, m: dict) -> str:
+    return (
+        f"{name:<30} {m['branches']:>8} {m['branch_steps']:>8} {m['replan_us']:>10.1f} "
+        f"{m['per_step_ms']:>8.3f} {m['rollout_us']:>10.1f} "
+        f"{m['replan_us'] / m['rollout_us']:>9.2f} {m['train_s']:>8.2f} "
+        f"{m['episode_ms']:>15.2f}"
     )
-    with threadpool_limits(limits=1):
-        for name in args.tasks:
-            m = measure(name, args.repeats, **overrides)
-            print(
-                f"{name:<30} {m['branches']:>8} {m['branch_steps']:>8} {m['replan_us']:>10.1f} "
-                f"{m['per_step_ms']:>8.3f} {m['rollout_us']:>10.1f} "
-                f"{m['replan_us'] / m['rollout_us']:>9.2f} {m['train_s']:>8.2f} "
-                f"{m['episode_ms']:>15.2f}"
-            )
+
+
+def main() -> None:
+    main_table(
+        __doc__, "--tasks", ["dm_control/cartpole:swingup"], None,
+        'e.g. planner_options={"sequences": 96}',
+        f"{'task':<30} {'branches':>8} {'br-steps':>8} {'replan us':>10} {'ms/step':>8} "
+        f"{'rollout us':>10} {'/ rollout':>9} {'train s':>8} {'episode ms/step':>15}",
+        measure, _row,
+    )
 
 
 if __name__ == "__main__":

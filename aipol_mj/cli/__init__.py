@@ -38,9 +38,10 @@ from collections.abc import Sequence
 from aipol_mj import __version__
 from aipol_mj.cli._common import one_line, task_form
 from aipol_mj.cli.config import _config, key_value  # noqa: F401  (the agent's tests read them)
-from aipol_mj.cli.evaluate import Terminated, add_evaluate_parser, add_train_parser
+from aipol_mj.cli.evaluate import add_evaluate_parser, add_train_parser
 from aipol_mj.cli.reproduce import add_reproduce_parser
 from aipol_mj.cli.tasks import add_tasks_parser, add_tour_parser, add_video_parser
+from aipol_mj.signals import Terminated
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,10 +7,8 @@ import contextlib
 import json
 import math
 import os
-import signal
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +24,7 @@ from aipol_mj.cli._common import (
     validate_output_file,
 )
 from aipol_mj.cli.config import _config, _task_kwargs, key_value
+from aipol_mj.signals import Terminated, sigterm_raises
 
 iter_agent_episodes = lazy_function("aipol_mj.experiments.evaluation", "iter_agent_episodes")
 iter_trials = lazy_function("aipol_mj.experiments.evaluation", "iter_trials")
@@ -133,26 +132,6 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised where the command is, so that it can keep its finished work."""
-
-
-@contextlib.contextmanager
-def _sigterm_raises() -> Iterator[None]:
-    def terminate(signum, frame):
-        raise Terminated
-
-    try:
-        previous = signal.signal(signal.SIGTERM, terminate)
-    except ValueError:  # not the main thread: leave SIGTERM as it is
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _write_json(path: Path, document: dict) -> None:
     """Writes ``document`` to ``path`` and flushes it to the disk: a full disk or a device
     such as /dev/full fails here, not silently later."""
@@ -231,7 +210,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             ) from None
     finished: list[dict[str, Any]] = []
     try:
-        with _sigterm_raises():
+        with sigterm_raises():
             for record in tqdm(records, total=args.runs, desc=f"{args.domain} {unit}s", unit=unit):
                 finished.append(record)
     except (KeyboardInterrupt, Terminated):

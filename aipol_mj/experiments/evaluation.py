@@ -45,7 +45,7 @@ import collections
 import itertools
 import os
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -332,11 +332,16 @@ def fit_and_evaluate(
     max_steps: int | None = None,
     control_u: bool = False,
     progress: bool | None = False,
+    measures: Callable[[AIPoL], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Trains an agent on ``env`` with ``seed`` and plays one episode; its record.
 
-    With ``control_u`` the planner acts on a constant U (`constant_pseudo_value`) instead of
-    the learned one: the control that shows what U itself contributes.
+    The one loop of a run (train, then one episode from the task's standard start): the
+    sweeps, `run_trials` and the agents/ scripts all play their runs here. With ``control_u``
+    the planner acts on a constant U (`constant_pseudo_value`) instead of the learned one:
+    the control that shows what U itself contributes. ``measures(agent)``: more fields of the
+    record, read from the trained agent after its episode (e.g. the environment steps it used,
+    `environment_steps`).
     """
     agent = AIPoL(config).fit(env, seed=seed)
     if control_u:
@@ -346,7 +351,20 @@ def fit_and_evaluate(
     record["train_seconds"] = agent.fit_seconds_["total"]
     if config.model_free:
         record["q_constraints_available"] = agent.q_constraints_available_
+    if measures is not None:
+        record.update(measures(agent))
     return record
+
+
+def environment_steps(agent) -> dict[str, int]:
+    """The environment steps a model-based run used: ``cd_steps``, those of its
+    counter-demonstrations, and ``model_steps``, the control steps its decisions simulated
+    through the model (``TransitionModel.predicted_steps``); a near-goal agent's count too."""
+    agents = [agent] + ([agent.near_goal_] if agent.near_goal_ is not None else [])
+    return {
+        "cd_steps": sum(len(cd) - 1 for a in agents for cd in a.counter_demonstrations_),
+        "model_steps": sum(a.transition_model.predicted_steps for a in agents),
+    }
 
 
 def _trial(domain, task, config, seed, task_kwargs, max_steps, progress=False) -> dict[str, Any]:

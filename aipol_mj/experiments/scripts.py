@@ -11,35 +11,16 @@ blocks run: a sweep stops its workers, an atomic write removes its temporary fil
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
+
+from aipol_mj.signals import Terminated, sigterm_raises
 
 INTERRUPTED = 128 + signal.SIGINT
 TERMINATED = 128 + signal.SIGTERM
-
-
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread (a BaseException, as KeyboardInterrupt is, so that
-    an ``except Exception`` does not swallow it)."""
-
-
-@contextlib.contextmanager
-def _sigterm_raises() -> Iterator[None]:
-    def terminate(signum, frame):
-        raise Terminated
-
-    try:
-        previous = signal.signal(signal.SIGTERM, terminate)
-    except ValueError:  # not the main thread: leave SIGTERM as it is
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+__all__ = ["INTERRUPTED", "TERMINATED", "Terminated", "run_script"]
 
 
 def run_script(main: Callable[[], int | None], name: str | None = None) -> int:
@@ -48,7 +29,7 @@ def run_script(main: Callable[[], int | None], name: str | None = None) -> int:
     ``sys.argv[0]``'s file name)."""
     name = name if name is not None else Path(sys.argv[0]).name
     try:
-        with _sigterm_raises():
+        with sigterm_raises():
             status = main()
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)

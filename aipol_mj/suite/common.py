@@ -30,7 +30,7 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 
-from aipol_mj.validation import validate_bool, validate_choice, validate_number
+from aipol_mj.validation import validate_bool, validate_choice, validate_keys, validate_number
 
 _COMMON_INCLUDES = ("common/materials.xml", "common/skybox.xml", "common/visual.xml")
 _INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -187,14 +187,7 @@ def check_environment_kwargs(environment_kwargs: Mapping[str, Any] | None) -> di
     """The options of dm_control's Environment a task factory takes, checked; {} for None."""
     if environment_kwargs is None:
         return {}
-    if not isinstance(environment_kwargs, Mapping):
-        raise ValueError(f"environment_kwargs must be a dict, got {environment_kwargs!r}.")
-    unknown = sorted(map(repr, set(environment_kwargs) - set(_ENVIRONMENT_OPTIONS)))
-    if unknown:
-        raise ValueError(
-            f"Unknown environment_kwargs {', '.join(unknown)}; valid: "
-            f"{', '.join(map(repr, _ENVIRONMENT_OPTIONS))}."
-        )
+    validate_keys("environment_kwargs", environment_kwargs, _ENVIRONMENT_OPTIONS)
     for name, value in environment_kwargs.items():
         validate_bool(f"environment_kwargs[{name!r}]", value)
     return dict(environment_kwargs)
