@@ -127,7 +127,8 @@ def test_params_clone_and_pipeline():
 def test_params_stored_unvalidated_then_checked_in_fit():
     est = RankSVM(C=-1, gamma="wide", kernel="poly")  # no error yet
     assert est.C == -1
-    with pytest.raises(ValueError, match="C must be a positive"):
+    with pytest.raises(ValueError, match=r"'C' parameter of RankSVM must be a float in the "
+                                         r"range \(0.0, inf\)"):
         est.fit(*damped_cd(10))
 
 
@@ -332,15 +333,16 @@ def test_ties_in_y_give_no_pair():
 
 
 @pytest.mark.parametrize("params, match", [
-    (dict(C=0.0), "C must be a positive"),
-    (dict(C=-1.0), "C must be a positive"),
-    (dict(gamma=0.0), "gamma must be a positive"),
-    (dict(gamma=-2.0), "gamma must be a positive"),
-    (dict(gamma="mean"), "gamma must be a positive number or 'median'"),
-    (dict(kernel="poly"), "Unknown kernel 'poly'"),
-    (dict(tol=0), "tol must be a positive"),
-    (dict(max_iter=0), "max_iter must be a positive integer"),
-    (dict(n_components=0), "n_components must be a positive integer"),
+    (dict(C=0.0), r"'C' parameter .* must be a float in the range \(0.0, inf\)"),
+    (dict(C=-1.0), r"'C' parameter .* must be a float in the range \(0.0, inf\)"),
+    (dict(gamma=0.0), r"'gamma' parameter .* must be a float in the range \(0.0, inf\)"),
+    (dict(gamma=-2.0), r"'gamma' parameter .* must be a float in the range \(0.0, inf\)"),
+    (dict(gamma="mean"), r"'gamma' parameter .* range \(0.0, inf\) or a str among \{'median'\}"),
+    (dict(kernel="poly"), r"'kernel' parameter .* must be a str among .*'linear'.*Got 'poly'"),
+    (dict(tol=0), r"'tol' parameter .* must be a float in the range \(0.0, inf\)"),
+    (dict(max_iter=0), r"'max_iter' parameter .* must be an int in the range \[1, inf\)"),
+    (dict(n_components=0), r"'n_components' parameter .* must be an int in the range \[1, inf\)"),
+    (dict(C=True), "C must be a number, not the bool True"),
 ])
 def test_bad_parameters_raise(params, match):
     with pytest.raises(ValueError, match=match):

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import numbers
 import warnings
+from typing import ClassVar
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, _fit_context
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.metrics.pairwise import euclidean_distances, rbf_kernel
 from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
     check_array,
     check_consistent_length,
@@ -248,34 +250,38 @@ class RankSVM(FittedState, BaseEstimator):
 
     # validation -------------------------------------------------------------------------
 
-    def _check_params(self) -> None:
-        def positive(name, value):
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
-            try:
-                number = float(value)
-            except OverflowError:  # an int beyond float range, such as 10**400
-                raise ValueError(f"{name} must be a positive finite number, got an integer "
-                                 "beyond float range.") from None
-            if not np.isfinite(number) or number <= 0:
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
+    #: scikit-learn's parameter validation (`sklearn.utils._param_validation`), run by
+    #: ``fit`` and ``fit_pairs`` (`_fit_context`); `_check_numbers` adds the project's own.
+    _parameter_constraints: ClassVar[dict] = {
+        "C": [Interval(numbers.Real, 0, None, closed="neither")],
+        "gamma": [Interval(numbers.Real, 0, None, closed="neither"), StrOptions({"median"})],
+        "kernel": [StrOptions({"rbf", "linear"})],
+        "n_components": [Interval(numbers.Integral, 1, None, closed="left"),
+                         StrOptions({"auto"})],
+        "tol": [Interval(numbers.Real, 0, None, closed="neither")],
+        "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
+        "random_state": ["random_state"],
+    }
 
-        positive("C", self.C)
-        positive("tol", self.tol)
-        if self.kernel not in ("rbf", "linear"):
-            raise ValueError(f"Unknown kernel {self.kernel!r}; use 'rbf' or 'linear'.")
-        if not (isinstance(self.gamma, str) and self.gamma == "median"):
-            if isinstance(self.gamma, str):
-                raise ValueError(f"gamma must be a positive number or 'median', got "
-                                 f"{self.gamma!r}.")
-            positive("gamma", self.gamma)
-        for name, value in (("max_iter", self.max_iter), ("n_components", self.n_components)):
-            if name == "n_components" and isinstance(value, str) and value == "auto":
-                continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-                raise ValueError(f"{name} must be a positive integer"
-                                 f"{' or auto' if name == 'n_components' else ''}, "
-                                 f"got {value!r}.")
+    def _check_numbers(self) -> None:
+        """What scikit-learn's constraints let through: a bool as a number, and an integer
+        beyond float range (10**400) as C, gamma or tol."""
+        params = self.get_params(deep=False)
+        for name in ("C", "gamma", "tol", "max_iter", "n_components"):
+            value = params[name]
+            if isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a number, not the bool {value!r}.")
+            if name in ("C", "gamma", "tol") and isinstance(value, numbers.Integral):
+                try:
+                    float(value)
+                except OverflowError:
+                    raise ValueError(f"{name} must be a positive finite number, got an integer "
+                                     "beyond float range.") from None
+
+    def _check_params(self) -> None:
+        """Every parameter checked: scikit-learn's constraints, then `_check_numbers`."""
+        self._validate_params()
+        self._check_numbers()
 
     @staticmethod
     def _check_scale(X: np.ndarray) -> None:
@@ -344,6 +350,7 @@ class RankSVM(FittedState, BaseEstimator):
 
     # fitting ------------------------------------------------------------------------------
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y, groups=None) -> RankSVM:
         """Fit on all pairs ``(i, j)`` of a group with ``y_i > y_j`` (paper Eq. 4).
 
@@ -359,7 +366,7 @@ class RankSVM(FittedState, BaseEstimator):
             scikit-learn's metadata routing (see the class docstring); without it, the
             splitter alone gets them and RankSVM pairs rows across groups, silently.
         """
-        self._check_params()
+        self._check_numbers()
         X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True,
                              ensure_min_samples=2)
         self._check_scale(X)
@@ -378,6 +385,7 @@ class RankSVM(FittedState, BaseEstimator):
 
             return self._solve(oracle, Phi, proj)
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit_pairs(self, X, pairs, sample_weight=None) -> RankSVM:
         """Fit on explicit pairs: ``X[i]`` should rank above ``X[j]`` for each ``(i, j)``.
 
@@ -392,7 +400,7 @@ class RankSVM(FittedState, BaseEstimator):
         sample_weight : array-like of shape (n_pairs,), default=None
             Non-negative weight ``s_p`` of each pair (1 by default).
         """
-        self._check_params()
+        self._check_numbers()
         X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
         self._check_scale(X)
         n = X.shape[0]
