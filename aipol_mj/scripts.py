@@ -114,6 +114,8 @@ def add_reproduce_arguments(
             help=f"comma-separated subset of: {', '.join(EXPERIMENT_NAMES)}",
         )
         parser.add_argument("--no-videos", action="store_true", help="skip the MP4 videos")
+    else:  # one experiment, the script's own: no videos
+        parser.set_defaults(experiments=None, no_videos=True)
 
 
 def parse_list(text: str | None, kind: type = float) -> tuple | None:
@@ -143,11 +145,11 @@ def run_reproduce(
     videos: bool | None = None,
 ) -> int:
     """Runs `reproduce` from parsed `add_reproduce_arguments` options; prints what it wrote."""
-    if experiments is None and getattr(args, "experiments", None) is not None:
+    if experiments is None and args.experiments is not None:
         experiments = [name.strip() for name in args.experiments.split(",") if name.strip()]
         experiments = check_experiments(experiments)
     if videos is None:
-        videos = not getattr(args, "no_videos", False)
+        videos = not args.no_videos
     out = args.out if args.out is not None else Path("runs") / ("quick" if args.quick else "paper")
     report = reproduce(
         out,
@@ -160,7 +162,7 @@ def run_reproduce(
         videos=videos,
         retry_failed=args.retry_failed,
         progress=not args.no_progress,
-        yes=getattr(args, "yes", False),
+        yes=args.yes,
         announce=lambda line: print(line, flush=True),
     )
     print(report.sweep)

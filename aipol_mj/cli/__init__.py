@@ -1,4 +1,4 @@
-"""The ``aipol-mj`` command line, and the argument parsers of the scripts in agents/.
+"""The ``aipol-mj`` command line (the entry point `main`; ``python -m aipol_mj.cli``).
 
     aipol-mj --version                      (also: python -m aipol_mj ...)
     aipol-mj tasks [--json PATH]
@@ -8,7 +8,7 @@
     aipol-mj reproduce [--quick] [--backend local|ray] [--address ADDR] [--out DIR]
     aipol-mj train DOMAIN [TASK] [--model-free] [--seed S] --out PATH
     aipol-mj evaluate DOMAIN [TASK] [--model-free] [--runs N] [--jobs J] [--json PATH]
-    aipol-mj evaluate [DOMAIN [TASK]] --agent FILE [--runs N] [--json PATH]
+    aipol-mj evaluate [DOMAIN [TASK]] --agent FILE [--runs N] [--jobs J] [--json PATH]
 
 A task is ``DOMAIN TASK`` as dm_control names it (``dm_control/cartpole swingup``) or the id
 ``tasks`` prints (``dm_control/cartpole/swingup``); TASK may be left out where the domain has
@@ -16,15 +16,18 @@ one (`aipol_mj.catalog`, which knows every task without loading physics: --help,
 and ``tasks`` import no MuJoCo, dm_control, scikit-learn, matplotlib or scipy). ``--task TASK``
 is the old, deprecated spelling. ``--runs`` defaults to 1.
 
-Each subcommand is a pair of functions here: ``_add_<name>_parser`` declares it, ``_run_<name>``
-runs it. ``tasks`` lists every task (the suite's, the paper's reference bicycle, dm_control's)
-with its actions, control step and episode length; ``tour`` plays a random episode of each.
+One module per command group: `tasks` (``tasks``, ``video``, ``tour``), `evaluate` (``train``,
+``evaluate``; `config` reads their --set and --task-kwarg), `reproduce`; `_common` holds what
+they share (lazy imports, option types, the task syntax). In each, ``add_<name>_parser``
+declares a subcommand and ``_run_<name>`` runs it. ``tasks`` lists every task (the suite's,
+the paper's reference bicycle, dm_control's) with its actions, control step and episode
+length; ``tour`` plays a random episode of each.
 ``train`` fits one agent and writes its ``.npz`` file. ``evaluate`` without ``--agent`` makes
 N runs as in the paper (N trainings, seeds S ... S + N - 1, each followed by
 one episode from the task's standard start); with ``--agent`` it plays N episodes of that one
-agent. Both print a summary table; ``--json`` writes ``{"runs": [...], "summary": {...}}``.
-The scripts of agents/ build their parsers with `experiment_parser` and run with
-`run_experiment`.
+agent (``--jobs``: in parallel, each worker loading the file once). Both print a summary
+table; ``--json`` writes ``{"runs": [...], "summary": {...}}``. The scripts of agents/ build
+their parsers with `aipol_mj.scripts` (the reproduction options, shared with ``reproduce``).
 """
 
 from __future__ import annotations

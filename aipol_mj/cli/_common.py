@@ -103,8 +103,7 @@ def resolve_task(args: argparse.Namespace, agent_names_it: bool = False) -> None
     """Sets ``args.domain`` and ``args.task`` to the task the command names (see
     `aipol_mj.catalog.resolve`), or leaves both None when DOMAIN is left out and
     ``agent_names_it`` (the agent file's task is used). A one-line ValueError otherwise."""
-    command = getattr(args, "command", None) or "train"
-    option = getattr(args, "task_option", None)
+    command, option = args.command, args.task_option
     if option is not None:
         if args.task is not None and args.task != option:
             raise ValueError(f"TASK {args.task} and --task {option} disagree; give the task "
