@@ -355,7 +355,7 @@ class _Planner:
         if self.calls % 10 == 1:
             import time
 
-            time.sleep(0.005)
+            time.sleep(0.02)  # 4 of 40 decisions: a mean of 2 ms, a median near 0
         return 0
 
 

@@ -20,26 +20,23 @@ A user's own MJCF task, in a few lines (``MyTask`` is a dm_control ``base.Task``
 
 Targets of dm_control's tasks (`RECIPES`): the joint positions of the goal, zero velocities,
 plus a perturbation of 0.01 (rad or m) per joint so that a counter-demonstration under the
-neutral action leaves an unstable equilibrium instead of sitting on it.
+neutral action leaves an unstable equilibrium instead of sitting on it (*: _sparse too).
 
 =====================  ===========================================================
 task                   target
 =====================  ===========================================================
-cartpole/balance       cart at the centre, pole upright, at rest; actions {-0.3, 0, 0.3}
-cartpole/swingup       the same
-cartpole/*_sparse      as the dense variant (balance_sparse, swingup_sparse)
+cartpole/balance*      cart at the centre, pole upright, at rest; actions {-0.3, 0, 0.3}
+cartpole/swingup*      the same
 pendulum/swingup       pole upright, at rest
-acrobot/swingup        both links upright (tip at the target above), at rest
-acrobot/*_sparse       as acrobot/swingup (swingup_sparse)
+acrobot/swingup*       both links upright (tip at the target above), at rest
 point_mass/easy        the mass on the target, at rest; mirrored in x, y and both
 reacher/easy, /hard    the fingertip on the episode's target (inverse kinematics), at
                        rest; U reads ``to_target`` and ``velocity`` only
 ball_in_cup/catch      the cup at rest, the ball resting in it; mirrored in x
 =====================  ===========================================================
 
-Any other task of dm_control's suite loads once given its goal:
-``load('dm_control/<domain>', task, target={joint: qpos, ...})``, or wrap dm_control's own env
-with ``AIPoLTask.from_env(env, target=...)``.
+Any other dm_control task loads given its goal: ``load('dm_control/<domain>', task,
+target={joint: qpos, ...})``, or ``AIPoLTask.from_env(env, target=...)`` wraps its env.
 """
 
 from __future__ import annotations
