@@ -83,7 +83,8 @@ def test_same_seed_same_policy_and_trajectory():
     assert np.array_equal(first.pseudo_value(probe), second.pseudo_value(probe))
     assert not np.array_equal(first.pseudo_value(probe), other.pseudo_value(probe))
     runs = [evaluate(a, a.env, seed=1, max_steps=60)["episodes"][0] for a in (first, second)]
-    assert runs[0] == {**runs[1], "decision_us": runs[0]["decision_us"]}
+    timings = {key: runs[0][key] for key in ("decision_us", "decision_mean_us")}
+    assert runs[0] == {**runs[1], **timings}
 
 
 def test_model_free_q_prefers_pushing_along_the_velocity(car_free):
