@@ -44,8 +44,9 @@ from __future__ import annotations
 
 import collections
 import itertools
+import os
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -56,9 +57,9 @@ from aipol_mj import suite
 from aipol_mj.aipol import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments.sweep import available_cpus, local_pool
-from aipol_mj.suite.common import DiscreteActionTask
+from aipol_mj.suite import protocol
 from aipol_mj.suite.dm_control_tasks import AIPoLTask
-from aipol_mj.suite.environment import flat_observation, seed_task
+from aipol_mj.suite.environment import episode_steps, flat_observation, seed_task
 from aipol_mj.validation import validate_choice
 
 CRITERIA = ("goal", "balance", "swing_up", "return")
@@ -78,10 +79,9 @@ def success_criterion(task) -> str:
     success, only a reward), 'swing_up' with an up-state, 'goal' with a goal, else 'balance'."""
     if isinstance(task, AIPoLTask):
         return "return"
-    if hasattr(task, "up") and hasattr(task, "success"):
+    if protocol.has_up_state(task):
         return "swing_up"
-    goal = getattr(type(task), "goal_reached", None)
-    if goal is not None and goal is not DiscreteActionTask.goal_reached:
+    if protocol.has_goal(task):
         return "goal"
     return "balance"
 
@@ -112,7 +112,8 @@ def run_episode(
     episode_return = 0.0
     bar = None
     if progress is not False:
-        total = min(getattr(env, "_step_limit", np.inf), limit)
+        steps = episode_steps(env)
+        total = min(np.inf if steps is None else steps, limit)
         bar = tqdm(total=None if np.isinf(total) else int(total), desc="episode", unit="step",
                    leave=False, disable=None if progress is None else False)
     try:
@@ -124,8 +125,8 @@ def run_episode(
             episode_return += float(time_step.reward or 0.0)
             observations.append(flat_observation(env))
             if criterion == "swing_up":
-                successes.append(bool(task.success))
-                streaks.append(int(task.steps_up))
+                successes.append(bool(protocol.success(task)))
+                streaks.append(protocol.steps_up(task))
             if bar is not None:
                 bar.update()
     finally:
@@ -159,8 +160,8 @@ def _diverged(seed: int, error: control.PhysicsError) -> dict[str, Any]:
 def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
     steps = len(observations) - 1
     after = observations[1:]
-    failures = np.flatnonzero(task.failed(after)) if hasattr(task, "failed") else np.empty(0)
-    goals = np.flatnonzero(task.goal_reached(after)) if hasattr(task, "goal_reached") else []
+    failures = np.flatnonzero(protocol.failed(task, after))
+    goals = np.flatnonzero(protocol.goal_reached(task, after))
     goal_reached = len(goals) > 0
     record: dict[str, Any] = {
         "steps": steps,
@@ -183,7 +184,7 @@ def _metrics(task, observations, decisions, successes, streaks, criterion, dt):
             record["time_first_up"] = (first + 2 - streaks[first]) * dt
         # The up run the episode ends in: the streak after the last step.
         final = streaks[-1] if streaks else 0
-        record["stayed_up"] = bool(first is not None and final >= getattr(task, "up_steps", 1))
+        record["stayed_up"] = bool(first is not None and final >= protocol.up_steps(task))
         if record["stayed_up"]:
             record["time_to_up"] = (len(observations) - final) * dt
         record["success"] = record["stayed_up"]
@@ -330,11 +331,16 @@ def fit_and_evaluate(
     max_steps: int | None = None,
     control_u: bool = False,
     progress: bool | None = False,
+    measures: Callable[[AIPoL], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Trains an agent on ``env`` with ``seed`` and plays one episode; its record.
 
-    With ``control_u`` the planner acts on a constant U (`constant_pseudo_value`) instead of
-    the learned one: the control that shows what U itself contributes.
+    The one loop of a run (train, then one episode from the task's standard start): the
+    sweeps, `run_trials` and the agents/ scripts all play their runs here. With ``control_u``
+    the planner acts on a constant U (`constant_pseudo_value`) instead of the learned one:
+    the control that shows what U itself contributes. ``measures(agent)``: more fields of the
+    record, read from the trained agent after its episode (e.g. the environment steps it used,
+    `environment_steps`).
     """
     agent = AIPoL(config).fit(env, seed=seed)
     if control_u:
@@ -344,7 +350,20 @@ def fit_and_evaluate(
     record["train_seconds"] = agent.fit_seconds_["total"]
     if config.model_free:
         record["q_constraints_available"] = agent.q_constraints_available_
+    if measures is not None:
+        record.update(measures(agent))
     return record
+
+
+def environment_steps(agent) -> dict[str, int]:
+    """The environment steps a model-based run used: ``cd_steps``, those of its
+    counter-demonstrations, and ``model_steps``, the control steps its decisions simulated
+    through the model (``TransitionModel.predicted_steps``); a near-goal agent's count too."""
+    agents = [agent] + ([agent.near_goal_] if agent.near_goal_ is not None else [])
+    return {
+        "cd_steps": sum(len(cd) - 1 for a in agents for cd in a.counter_demonstrations_),
+        "model_steps": sum(a.transition_model.predicted_steps for a in agents),
+    }
 
 
 def _trial(domain, task, config, seed, task_kwargs, max_steps, progress=False) -> dict[str, Any]:
@@ -420,25 +439,82 @@ def iter_trials(
         for s in seeds:
             yield _trial(domain, task, config, s, task_kwargs, max_steps, steps_bar)
 
-    def parallel() -> Iterator[dict[str, Any]]:
-        pool = local_pool(n_jobs)
+    if n_jobs == 1:
+        return serial()
+    return _in_parallel(_trial, ((domain, task, config, s, task_kwargs, max_steps) for s in seeds),
+                        n_jobs)
 
-        def submit(count: int) -> None:
-            for s in itertools.islice(seeds, count):
-                in_flight.append(pool.submit(_trial, domain, task, config, s, task_kwargs,
-                                             max_steps))
 
-        in_flight: collections.deque = collections.deque()
-        submit(2 * n_jobs)
-        finished = False
-        try:
-            while in_flight:
-                record = in_flight.popleft().result()
-                submit(1)
-                yield record
-            finished = True
-        finally:
-            if not finished:  # interrupted: stop the runs in flight too
-                pool.shutdown(wait=False, kill_workers=True)
+def _in_parallel(work, calls: Iterator[tuple], n_jobs: int) -> Iterator[dict[str, Any]]:
+    """``work(*call)`` of each call on `local_pool`'s ``n_jobs`` processes, the results in
+    the calls' order, one at a time as they end. Calls are submitted as they are needed (at
+    most two per process in flight); closing the iterator early stops the calls in flight."""
+    pool = local_pool(n_jobs)
+    in_flight: collections.deque = collections.deque()
 
-    return serial() if n_jobs == 1 else parallel()
+    def submit(count: int) -> None:
+        for call in itertools.islice(calls, count):
+            in_flight.append(pool.submit(work, *call))
+
+    submit(2 * n_jobs)
+    finished = False
+    try:
+        while in_flight:
+            record = in_flight.popleft().result()
+            submit(1)
+            yield record
+        finished = True
+    finally:
+        if not finished:  # interrupted: stop the calls in flight too
+            pool.shutdown(wait=False, kill_workers=True)
+
+
+#: The agent file a worker process of `iter_agent_episodes` has loaded: (key, agent).
+_LOADED: dict[str, tuple[tuple, Any]] = {}
+
+
+def _agent_episode(path: str, task_kwargs: dict, seed: int, criterion: str | None,
+                   max_steps: int | None) -> dict[str, Any]:
+    """One episode of the agent file ``path`` (loaded once per process), as `iter_episodes`
+    records it (module-level: picklable)."""
+    stat = os.stat(path)
+    key = (path, stat.st_mtime_ns, stat.st_size, repr(sorted(task_kwargs.items())))
+    loaded = _LOADED.get("agent")
+    if loaded is None or loaded[0] != key:
+        _LOADED["agent"] = loaded = (key, AIPoL.load(path, task_kwargs=task_kwargs))
+    agent = loaded[1]
+    return next(iter_episodes(agent, agent.env, 1, seed, criterion, max_steps))
+
+
+def iter_agent_episodes(
+    path: str | os.PathLike,
+    episodes: int = 1,
+    seed: int = 0,
+    task_kwargs: dict | None = None,
+    criterion: str | None = None,
+    max_steps: int | None = None,
+    n_jobs: int = 1,
+    step_progress: bool | None = False,
+    agent=None,
+) -> Iterator[dict[str, Any]]:
+    """The records of `iter_episodes` for the agent file ``path`` (`AIPoL.load` with
+    ``task_kwargs``), episodes ``seed`` ... ``seed + episodes - 1``, in order as they end.
+
+    ``n_jobs`` > 1 plays them on processes (the machinery of `iter_trials`): each loads the
+    file once and plays its share of the episodes; the records equal the serial ones (an
+    episode's decisions depend only on its seed), their timings aside. Serial episodes play
+    ``agent`` when given (the file's agent, loaded already), else the file's.
+    """
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ValueError(f"n_jobs must be an integer >= 1, got {n_jobs!r}.")
+    # The arguments are checked here, before any work (as `iter_episodes` does).
+    iter_episodes(agent, None, episodes, seed, criterion, max_steps)
+    task_kwargs = dict(task_kwargs or {})
+    n_jobs = min(n_jobs, episodes, available_cpus())
+    if n_jobs == 1:
+        agent = AIPoL.load(path, task_kwargs=task_kwargs) if agent is None else agent
+        return iter_episodes(agent, agent.env, episodes, seed, criterion, max_steps,
+                             step_progress)
+    calls = ((os.fspath(path), task_kwargs, s, criterion, max_steps)
+             for s in range(seed, seed + episodes))
+    return _in_parallel(_agent_episode, calls, n_jobs)
