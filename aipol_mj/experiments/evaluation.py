@@ -23,10 +23,9 @@ Metrics of an episode (a JSON-ready dict):
 - ``capped``: ``max_steps`` cut the episode before its end; its ``success`` is then decided
   over the steps it ran (balanced for all of them, up for good at the last); `summarize`
   counts them in ``capped``.
-- ``decision_us``: median wall time of one decision of the agent, in microseconds;
-  ``decision_mean_us``: their mean, the cost per control step amortised over the episode (a
-  planner that replans every few steps and otherwise reads its plan has a small median and a
-  mean that shows its cost).
+- ``decision_us``: median wall time of one decision, in microseconds; ``decision_mean_us``:
+  their mean, the cost per control step amortised (a planner that replans every few steps
+  has a small median).
 
 Progress: with ``progress=None`` (`run_episode`, `iter_episodes`, `iter_trials`), a bar over
 an episode's steps follows tqdm's convention (shown on a terminal, off otherwise); ``True``
