@@ -1,5 +1,5 @@
 """Agent files record what decides the task and every U the agent acts on; the agent's inputs
-are checked (issue 31, third round of hardening)."""
+are checked."""
 
 import inspect
 import os
@@ -283,7 +283,7 @@ def test_act_and_q_value_refuse_them_too(frictionless):
     assert free.q_value(np.zeros((0, 2))).shape == (0, 3)
 
 
-# The command line (issue 30 item 10, issue 31 item 1) ---------------------------------------
+# The command line ---------------------------------------------------------------------------
 
 
 def test_evaluate_with_an_agent_needs_nothing_else_and_runs_the_files_task(frictionless,

@@ -197,7 +197,7 @@ def test_an_agent_file_needs_neither_domain_nor_runs(tmp_path):
     assert "required" not in last
 
 
-# Issue 31: refused, or recorded, as they are -------------------------------------------------
+# Refused, or recorded, as they are ---------------------------------------------------------
 
 
 def test_a_capped_episode_says_so_beside_its_success(tmp_path):

@@ -1,4 +1,4 @@
-"""Issue 31, third round: one validation path for every config dict, read-only configs, and
+"""One validation path for every config dict, read-only configs, and
 one memory estimate that covers every field that scales it, checked before any work."""
 
 import contextlib

@@ -1,4 +1,4 @@
-"""Issue 27: any dm_control goal task AIPoL-ready in one call, defaults that cannot degenerate."""
+"""Any dm_control goal task AIPoL-ready in one call, defaults that cannot degenerate."""
 
 import logging
 

@@ -1,4 +1,4 @@
-"""Hardening of the transition model, the suite's state replay and RankSVM (issues 30, 31)."""
+"""Hardening of the transition model, the suite's state replay and RankSVM."""
 
 import os
 import warnings

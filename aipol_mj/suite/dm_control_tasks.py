@@ -170,7 +170,7 @@ _REACHER = Recipe(
     bounds={"position": (-np.pi, np.pi), "to_target": (-0.45, 0.45), "velocity": (-20.0, 20.0)},
     features=("to_target", "velocity"),
 )
-#: Goal tasks of dm_control (issue 27): a goal state, bounds by observation key.
+#: Goal tasks of dm_control: a goal state, bounds by observation key.
 GOAL_RECIPES: Mapping[tuple[str, str], Recipe] = {
     # (position x, y; velocity x, y); mirrored in x, in y, and in both.
     ("point_mass", "easy"): Recipe(

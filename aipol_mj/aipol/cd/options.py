@@ -1,4 +1,4 @@
-"""The options of the counter-demonstrations stage (Table 1, "CD"; issue 16's dissipation)."""
+"""The options of the counter-demonstrations stage (Table 1, "CD"; docs/energy.md's damping)."""
 
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ from aipol_mj.aipol.cd.options import CDOptions
 def generate(env: control.Environment, options: CDOptions, count: int,
              seed: int) -> list[CounterDemonstration]:
     """``count`` CDs of ``options``' generator: in the damped copy of the physics where
-    ``options`` damp it (issue 16; pi_U plans in env's), each cut to its informative part
+    ``options`` damp it (docs/energy.md; pi_U plans in env's), each cut to its informative part
     with ``cut``."""
     cds = CD_GENERATORS[options.generator](
         dissipation.cd_environment(env, options), count, options.length, options.start, seed)

@@ -4,7 +4,8 @@ Read by ``AIPoLConfig.for_domain(domain, task=task)``, keyed as the tasks' recip
 (``aipol_mj.suite.dm_control_tasks.RECIPES``). The paper has no values for these tasks; each
 recipe is the one measured best in a screen, confirmed over 10 runs on seeds not screened:
 the balance and the pendulum by ``agents/dm_control_tasks.py`` (``docs/dm_control.md``), the
-cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md``).
+cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md``), the goal
+tasks by ``agents/goal_tasks_screen.py`` (``docs/goal_tasks.md``).
 """
 
 from __future__ import annotations
@@ -68,17 +69,17 @@ DM_CONTROL_DEFAULTS.update(
 )
 
 # Goal tasks whose goal is stable under the neutral action (neutral CDs would never leave
-# it): random-controller CDs from the goal, the sampling planner. First configs, not yet
-# screened recipes: their figures are in docs/goal_tasks.md.
-_GOAL = dict(n_cds=10, cd_length=200, cd_start="target", cd_controller="random", u_C=1.0,
-             planner="sampling")
+# it): the balance recipe's random-controller CDs from the goal and its quadratic U, read by
+# the greedy planner after a neutral tail (docs/goal_tasks.md).
 DM_CONTROL_DEFAULTS.update({
-    # A quadratic U, each CD mirrored in x, y and both.
-    ("point_mass", "easy"): dict(_GOAL, u_features="quadratic", cd_mirror=True),
-    # A Gaussian U on (to_target, velocity): where the target sits is not in U.
-    ("reacher", "easy"): dict(_GOAL, u_gamma=5.0),
-    ("reacher", "hard"): dict(_GOAL, u_gamma=5.0),
-    ("ball_in_cup", "catch"): dict(_GOAL, u_features="quadratic"),
+    # One step looked ahead (the action held 2 steps), then the 30-step neutral tail; each
+    # CD mirrored in x, y and both.
+    ("point_mass", "easy"): dict(_BALANCE, lookahead=1, tail_top=0),
+    # 40 CDs, unmirrored (the reacher declares no symmetry); U on (to_target, velocity).
+    ("reacher", "easy"): dict(_BALANCE, n_cds=40, cd_mirror=False),
+    ("reacher", "hard"): dict(_BALANCE, n_cds=40, cd_mirror=False),
+    # One step looked ahead, then the neutral tail; each CD mirrored in x.
+    ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0),
 })
 
 # Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
