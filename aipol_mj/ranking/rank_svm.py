@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 from sklearn.base import BaseEstimator, _fit_context
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.metrics.pairwise import euclidean_distances, rbf_kernel
+from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import (
@@ -31,25 +31,21 @@ from sklearn.utils.validation import (
 )
 from threadpoolctl import threadpool_limits
 
+from aipol_mj.ranking.kernel_features import (
+    check_scale,
+    nystroem_features,
+    rbf_map,
+    warn_constant,
+)
 from aipol_mj.ranking.pairwise import PairIndex, count_misordered, hinge_oracle
 from aipol_mj.ranking.protocol import FittedState
 from aipol_mj.ranking.scorer import KernelScorer
-from aipol_mj.ranking.solver import minimize_cutting_planes
+from aipol_mj.ranking.solver import check_resolvable, minimize_cutting_planes
 
 __all__ = ["RankSVM", "median_gamma", "pair_accuracy", "ranking_hinge_loss"]
 
 # Exact kernel up to this many samples; above it, Nystroem landmarks (see n_components).
 EXACT_MAX_SAMPLES = 500
-# Kernel eigen-directions below this fraction of the largest eigenvalue are dropped: they
-# are rounding noise of the eigendecomposition and would blow up out-of-sample scores.
-_EIG_RTOL = 1e-10
-_CHUNK = 1 << 22  # kernel entries computed at once when mapping many samples
-# The solver's dual weights of the loss planes are about 1 / (C |g|^2 / R) at w = 0 (R the
-# summed loss, g its gradient, both proportional to C) beside the zero plane's ~1: beyond this
-# ratio they fall under float64's resolution of the QP, which then never leaves w = 0 and
-# returns a constant scorer (measured: exact up to ~2e12, a worse ranking at 2e13, constant
-# scores from ~1e15). The largest C that works scales as 1 / (|g|^2 / R), i.e. with the data.
-_MAX_CURVATURE = 1e12
 
 
 def _one_blas_thread():
@@ -283,27 +279,6 @@ class RankSVM(FittedState, BaseEstimator):
         self._validate_params()
         self._check_numbers()
 
-    @staticmethod
-    def _check_scale(X: np.ndarray) -> None:
-        """Refuses X whose squared distances overflow float64 (the kernel would be NaN)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            norms = np.einsum("ij,ij->i", X, X)
-            finite = bool(np.isfinite(4.0 * norms).all())
-        if not finite:
-            raise ValueError(
-                f"X holds values up to {np.abs(X).max():.3g} in magnitude, too large for "
-                "float64 squared distances; rescale the features (to about [-1, 1], say)."
-            )
-
-    @staticmethod
-    def _warn_constant(reason: str) -> None:
-        warnings.warn(
-            f"RankSVM: {reason}, so the fitted scores are the same for every training row "
-            "and rank nothing; check or rescale X.",
-            UserWarning,
-            stacklevel=4,
-        )
-
     # features -----------------------------------------------------------------------------
 
     def _features(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -314,39 +289,16 @@ class RankSVM(FittedState, BaseEstimator):
         if self.kernel == "linear":
             self.gamma_ = None
             if not np.ptp(X, axis=0).any():
-                self._warn_constant("all rows of X are identical")
+                warn_constant("all rows of X are identical")
             return X, None
         rng = check_random_state(self.random_state)
-        n = X.shape[0]
         self.gamma_ = (median_gamma(X, rng) if isinstance(self.gamma, str)
                        else float(self.gamma))
+        n = X.shape[0]
         m = default_n_components(n) if self.n_components == "auto" else self.n_components
-        m = min(int(m), n)
-        Z = X if m == n else X[np.sort(rng.choice(n, m, replace=False))]
-        lam, U = np.linalg.eigh(rbf_kernel(Z, Z, gamma=self.gamma_))
-        keep = lam > _EIG_RTOL * lam[-1]
-        if keep.sum() <= 1 and m > 1:
-            # k(x, x') = 1 for every pair of landmarks: identical rows, or rows whose
-            # distances vanish at this gamma_ (constant features).
-            self._warn_constant(
-                f"the kernel (gamma_={self.gamma_:.3g}) is 1 between all rows of X "
-                "(identical rows, or distances too small for gamma_)"
-            )
-        lam, U = lam[keep], U[:, keep]
-        proj = U / np.sqrt(lam)
-        # K = U diag(lam) U^T: the exact features of the landmarks are U sqrt(lam)
-        Phi = U * np.sqrt(lam) if m == n else self._kernel_map(X, Z, proj)
-        self.landmarks_ = Z
-        self.n_components_ = m
+        Phi, proj, self.landmarks_ = nystroem_features(X, self.gamma_, min(int(m), n), rng)
+        self.n_components_ = min(int(m), n)
         return Phi, proj
-
-    def _kernel_map(self, X: np.ndarray, Z: np.ndarray, right: np.ndarray) -> np.ndarray:
-        """``k(X, Z) @ right`` in row chunks, never holding more than _CHUNK kernel values."""
-        out = np.empty((X.shape[0],) + right.shape[1:])
-        step = max(1, _CHUNK // max(Z.shape[0], 1))
-        for s in range(0, X.shape[0], step):
-            out[s:s + step] = rbf_kernel(X[s:s + step], Z, gamma=self.gamma_) @ right
-        return out
 
     # fitting ------------------------------------------------------------------------------
 
@@ -369,7 +321,7 @@ class RankSVM(FittedState, BaseEstimator):
         self._check_numbers()
         X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True,
                              ensure_min_samples=2)
-        self._check_scale(X)
+        check_scale(X)
         index = _pair_index(y, groups, X.shape[0])
         if index.n_pairs == 0:
             raise ValueError("No ordered pair to fit: y takes a single value in every group.")
@@ -402,7 +354,7 @@ class RankSVM(FittedState, BaseEstimator):
         """
         self._check_numbers()
         X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
-        self._check_scale(X)
+        check_scale(X)
         n = X.shape[0]
         pairs = np.asarray(pairs)
         if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0:
@@ -443,33 +395,17 @@ class RankSVM(FittedState, BaseEstimator):
 
             return self._solve(oracle, Phi, proj)
 
-    def _check_C_range(self, oracle, dim: int) -> None:
-        """Refuses, before solving, a C too large for the solver on these features (see
-        `_MAX_CURVATURE`), naming the largest C that works on them."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            loss, gradient = oracle(np.zeros(dim))
-            curvature = float(gradient @ gradient) / loss if loss > 0 else 0.0
-        if not np.isfinite(curvature) or curvature > _MAX_CURVATURE:
-            C = float(self.C)
-            largest = C * _MAX_CURVATURE / curvature if np.isfinite(curvature) else 0.0
-            raise ValueError(
-                f"C={C:g} is too large for these data: the solver cannot resolve it in float64 "
-                f"and would return a constant scorer; C must lie in (0, {largest:.3g}] for this "
-                "X and y (the bound falls with more pairs and larger features), "
-                "or rescale X."
-            )
-
     def _warn_if_constant(self, f: np.ndarray) -> None:
         if not np.ptp(f) > 0:
             # C is in range (checked before solving): the optimum itself orders nothing, as
             # when each pair is contradicted by another (mirrored groups, say).
-            self._warn_constant(
+            warn_constant(
                 f"the optimum scores every training row {f[0]:.3g} (its pairs cancel out: "
                 "each ordering is contradicted by another)"
             )
 
     def _solve(self, oracle, Phi: np.ndarray, proj: np.ndarray | None) -> RankSVM:
-        self._check_C_range(oracle, Phi.shape[1])
+        check_resolvable(oracle, Phi.shape[1], float(self.C))
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
@@ -507,7 +443,7 @@ class RankSVM(FittedState, BaseEstimator):
             if self.kernel == "linear":
                 scores = X @ self.coef_
             else:
-                scores = self._kernel_map(X, self.landmarks_, self.dual_coef_)
+                scores = rbf_map(X, self.landmarks_, self.gamma_, self.dual_coef_)
         if not np.isfinite(scores).all():
             raise ValueError("Scores overflow float64 for these rows of X (values up to "
                              f"{np.abs(X).max():.3g}); rescale them as the training rows.")

@@ -163,3 +163,27 @@ def minimize_cutting_planes(oracle: Oracle, dim: int, tol: float = 1e-4,
         age = np.append(age, 0)
     return {"w": w_best, "objective": f_best, "lower_bound": lb, "n_iter": n_iter,
             "converged": converged}
+
+
+# The solver's dual weights of the loss planes are about 1 / (C |g|^2 / R) at w = 0 (R the
+# summed loss, g its gradient, both proportional to C) beside the zero plane's ~1: beyond this
+# ratio they fall under float64's resolution of the QP, which then never leaves w = 0 and
+# returns a constant scorer (exact up to ~2e12, a worse ranking at 2e13, constant scores from
+# ~1e15). The largest C that works scales as 1 / (|g|^2 / R), i.e. with the data.
+_MAX_CURVATURE = 1e12
+
+
+def check_resolvable(oracle: Oracle, dim: int, C: float) -> None:
+    """Refuses, before solving, a regularisation ``C`` too large for `minimize_cutting_planes`
+    on this ``oracle`` (see `_MAX_CURVATURE`), naming the largest C that works on it."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        loss, gradient = oracle(np.zeros(dim))
+        curvature = float(gradient @ gradient) / loss if loss > 0 else 0.0
+    if not np.isfinite(curvature) or curvature > _MAX_CURVATURE:
+        largest = C * _MAX_CURVATURE / curvature if np.isfinite(curvature) else 0.0
+        raise ValueError(
+            f"C={C:g} is too large for these data: the solver cannot resolve it in float64 "
+            f"and would return a constant scorer; C must lie in (0, {largest:.3g}] for this "
+            "X and y (the bound falls with more pairs and larger features), "
+            "or rescale X."
+        )
