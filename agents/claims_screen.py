@@ -29,6 +29,7 @@ from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.experiments import bicycle_cds
 from aipol_mj.experiments.evaluation import fit_and_evaluate
 from aipol_mj.experiments.scripts import run_script
+from aipol_mj.scripts import parse_seeds
 
 #: Pendulum variants: overrides of AIPoLConfig.for_domain('pendulum').
 PENDULUM: dict[str, dict] = {
@@ -109,14 +110,6 @@ BICYCLE: dict[str, dict] = {
 }
 
 
-def _seeds(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        low, _, high = part.partition("-")
-        out += list(range(int(low), int(high or low) + 1))
-    return out
-
-
 def _key(record: dict) -> tuple:
     return tuple(record[k] for k in ("domain", "variant", "where", "budget", "control", "seed"))
 
@@ -159,7 +152,7 @@ def screen(args: argparse.Namespace) -> None:
             controls = [True]
         for where in wheres:
             for control in controls:
-                for seed in _seeds(args.seeds):
+                for seed in parse_seeds(args.seeds):
                     head = dict(domain=args.domain, variant=name, where=where, budget=steps,
                                 control=control, seed=seed)
                     if _key(head) in done:

@@ -26,6 +26,7 @@ from aipol_mj import suite
 from aipol_mj.aipol import AIPoLConfig
 from aipol_mj.experiments.evaluation import fit_and_evaluate
 from aipol_mj.experiments.scripts import run_script
+from aipol_mj.scripts import parse_seeds
 from aipol_mj.suite.environment import episode_steps
 
 RECORD = Path("docs/energy_runs.jsonl")
@@ -182,13 +183,6 @@ for _friction in np.round(np.linspace(0.0, 0.02, 9), 4).tolist():
         "free": {"model_free": True},
     }.items():
         VARIANTS[f"{_tag}_{_name}"] = (*_car, {**_CAR_BEFORE, **_changes})
-
-
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        low, high = (int(x) for x in text.split("-"))
-        return list(range(low, high + 1))
-    return [int(x) for x in text.split(",")]
 
 
 def run(variant: str, seed: int, control: bool) -> dict:

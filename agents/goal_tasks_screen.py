@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from aipol_mj.experiments.scripts import run_script
+from aipol_mj.scripts import parse_seeds
 
 #: The first configs of the goal tasks (dm_control_defaults' ``_GOAL``, before this screen).
 _GOAL = dict(n_cds=10, cd_length=200, cd_start="target", cd_controller="random", u_C=1.0,
@@ -175,14 +176,6 @@ def run(job: dict, seed: int) -> dict:
     return record
 
 
-def _seeds(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        low, _, high = part.partition("-")
-        out += list(range(int(low), int(high or low) + 1))
-    return out
-
-
 def jobs(task: str, variants: list[str], controls: list[str], steps: int | None) -> list[dict]:
     out = []
     for variant in variants:
@@ -202,7 +195,7 @@ def screen(args: argparse.Namespace) -> None:
 
     controls = ["none"] if args.no_control else ["none", "neutral", "random"]
     grid = [job for task in args.task for job in jobs(task, args.variants, controls, args.steps)]
-    experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=_seeds(args.seeds))
+    experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
     print(report, flush=True)
     for line in report.errors:

@@ -138,6 +138,15 @@ def parse_list(text: str | None, kind: type = float) -> tuple | None:
     return tuple(values)
 
 
+def parse_seeds(text: str) -> list[int]:
+    """The seeds of a screen's ``--seeds``: comma-separated seeds or ranges, ``0-9,1000-1009,5``."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        seeds += range(int(low), int(high or low) + 1)
+    return seeds
+
+
 def run_reproduce(
     args: argparse.Namespace,
     experiments: Sequence[str] | None = None,

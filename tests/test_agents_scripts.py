@@ -103,3 +103,10 @@ def test_a_sweep_script_interrupted_exits_130_without_a_traceback(tmp_path):
     assert code == 130
     assert "Traceback" not in stderr
     assert stderr.splitlines()[-1].endswith("mountain_car_maps.py: interrupted")
+
+
+def test_the_screens_read_seeds_and_ranges():
+    from aipol_mj.scripts import parse_seeds
+
+    assert parse_seeds("0-3,1000-1001,7") == [0, 1, 2, 3, 1000, 1001, 7]
+    assert parse_seeds("5") == [5] and parse_seeds("2000-2009") == list(range(2000, 2010))
