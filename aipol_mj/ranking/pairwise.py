@@ -64,35 +64,43 @@ class PairIndex:
             leaf_bits -= 1
         # explicit pairs inside leaf blocks (ranks sharing their high bits)
         self.leaf_hi, self.leaf_lo = self._leaf_pairs(rank, g, leaf_bits)
-        # per level: sel marks the entry (u = f for lower members, v = f - margin for
-        # higher ones) each sample uses; base and nv_const fold the fixed block offsets
-        self.levels = []
+        self.levels = []  # per level above the leaves (see _level)
         for lev in range(leaf_bits, n_levels):
-            block = g * (1 << max(n_levels - lev, 0)) + (rank >> (lev + 1))
-            is_left = ((rank >> lev) & 1) == 0
-            ub, inv = np.unique(block, return_inverse=True)
-            has_l = np.bincount(inv, weights=is_left, minlength=ub.size) > 0
-            has_r = np.bincount(inv, weights=~is_left, minlength=ub.size) > 0
-            keep = (has_l & has_r)[inv]  # only blocks with both halves hold pairs
-            if not keep.any():
-                continue
-            members = np.flatnonzero(keep)
-            left = is_left[members]
-            bk = np.unique(inv[members], return_inverse=True)[1].ravel()
-            nb = int(bk.max()) + 1
-            n_left = np.bincount(bk, weights=left, minlength=nb).astype(np.int64)
-            n_right = np.bincount(bk, weights=~left, minlength=nb).astype(np.int64)
-            left_end = np.cumsum(n_left)[bk]  # lefts in blocks <= own block
-            right_start = (np.cumsum(n_right) - n_right)[bk]  # rights in blocks < own
-            sel = np.zeros(2 * n, dtype=bool)
-            sel[members + n * (~left)] = True
-            bk_el = np.zeros(n, dtype=np.uint16 if nb <= 1 << 16 else np.int64)
-            bk_el[members] = bk
-            base = np.zeros(n, dtype=np.int64)
-            base[members] = np.where(left, right_start, left_end)
-            left_el = np.zeros(n, dtype=bool)
-            left_el[members] = left
-            self.levels.append((sel, bk_el, base, left_el, int(left_end[~left].sum())))
+            level = self._level(rank, g, lev, n_levels)
+            if level is not None:
+                self.levels.append(level)
+
+    @staticmethod
+    def _level(rank: np.ndarray, g: np.ndarray, lev: int, n_levels: int) -> tuple | None:
+        """Level ``lev``'s pairs (None if it holds none): ``sel`` marks the entry each sample
+        uses (u = f for lower members, v = f - margin for higher ones), ``base`` and the
+        constant count fold the fixed block offsets."""
+        n = rank.shape[0]
+        block = g * (1 << max(n_levels - lev, 0)) + (rank >> (lev + 1))
+        is_left = ((rank >> lev) & 1) == 0
+        ub, inv = np.unique(block, return_inverse=True)
+        has_l = np.bincount(inv, weights=is_left, minlength=ub.size) > 0
+        has_r = np.bincount(inv, weights=~is_left, minlength=ub.size) > 0
+        keep = (has_l & has_r)[inv]  # only blocks with both halves hold pairs
+        if not keep.any():
+            return None
+        members = np.flatnonzero(keep)
+        left = is_left[members]
+        bk = np.unique(inv[members], return_inverse=True)[1].ravel()
+        nb = int(bk.max()) + 1
+        n_left = np.bincount(bk, weights=left, minlength=nb).astype(np.int64)
+        n_right = np.bincount(bk, weights=~left, minlength=nb).astype(np.int64)
+        left_end = np.cumsum(n_left)[bk]  # lefts in blocks <= own block
+        right_start = (np.cumsum(n_right) - n_right)[bk]  # rights in blocks < own
+        sel = np.zeros(2 * n, dtype=bool)
+        sel[members + n * (~left)] = True
+        bk_el = np.zeros(n, dtype=np.uint16 if nb <= 1 << 16 else np.int64)
+        bk_el[members] = bk
+        base = np.zeros(n, dtype=np.int64)
+        base[members] = np.where(left, right_start, left_end)
+        left_el = np.zeros(n, dtype=bool)
+        left_el[members] = left
+        return sel, bk_el, base, left_el, int(left_end[~left].sum())
 
     @staticmethod
     def _leaf_pairs(rank: np.ndarray, g: np.ndarray, leaf_bits: int):

@@ -23,24 +23,26 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.metrics.pairwise import euclidean_distances
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.validation import (
-    check_array,
-    check_consistent_length,
-    check_is_fitted,
-    validate_data,
-)
+from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
+from aipol_mj.ranking.fitted_checks import check_kernel_state
 from aipol_mj.ranking.kernel_features import (
     check_scale,
     nystroem_features,
     rbf_map,
     warn_constant,
 )
-from aipol_mj.ranking.pairwise import PairIndex, count_misordered, hinge_oracle
+from aipol_mj.ranking.objectives import (
+    all_pairs_oracle,
+    check_pairs,
+    pair_index,
+    weighted_pairs_oracle,
+)
+from aipol_mj.ranking.pairwise import count_misordered, hinge_oracle
 from aipol_mj.ranking.protocol import FittedState
 from aipol_mj.ranking.scorer import KernelScorer
-from aipol_mj.ranking.solver import check_resolvable, minimize_cutting_planes
+from aipol_mj.ranking.solver import solve
 
 __all__ = ["RankSVM", "median_gamma", "pair_accuracy", "ranking_hinge_loss"]
 
@@ -90,39 +92,13 @@ def median_gamma(X: np.ndarray, random_state=None, max_samples: int = 1000) -> f
     return 1.0 / float(np.median(d2)) if d2.size else 1.0
 
 
-def _pair_index(y, groups, n: int) -> PairIndex:
-    y = check_array(y, ensure_2d=False, dtype=np.float64, input_name="y").ravel()
-    if groups is not None:
-        groups = _group_codes(groups)
-        check_consistent_length(y, groups)
-    if y.shape[0] != n:
-        raise ValueError(f"y has {y.shape[0]} values but there are {n} samples.")
-    return PairIndex(y, groups)
-
-
-def _group_codes(groups) -> np.ndarray:
-    """Integer codes of group labels, one per sample; a clear error for labels that cannot
-    be compared (None beside strings) or a 2-D array (never silently flattened)."""
-    groups = np.asarray(groups)
-    if groups.ndim != 1:
-        raise ValueError(f"groups must be 1-D, one label per sample, got shape {groups.shape}.")
-    try:
-        return np.unique(groups, return_inverse=True)[1].astype(np.int64).ravel()
-    except TypeError:
-        kinds = sorted({type(g).__name__ for g in groups})
-        raise ValueError(
-            f"groups must be labels of one comparable kind (ints, or strings), got a mix of "
-            f"{', '.join(kinds)}."
-        ) from None
-
-
 def pair_accuracy(y, scores, groups=None) -> float:
     """Fraction of the pairs ``y_i > y_j`` (same group) with ``scores_i > scores_j``.
 
     Ties in ``scores`` count as errors, ties in ``y`` give no pair. O(n log n).
     """
     scores = check_array(scores, ensure_2d=False, dtype=float).ravel()
-    index = _pair_index(y, groups, scores.shape[0])
+    index = pair_index(y, groups, scores.shape[0])
     if index.n_pairs == 0:
         raise ValueError("No ordered pair: y takes a single value in every group.")
     return 1.0 - count_misordered(index, scores) / index.n_pairs
@@ -132,7 +108,7 @@ def ranking_hinge_loss(y, scores, groups=None) -> float:
     """Sum over pairs ``y_i > y_j`` (same group) of ``max(0, 1 - (scores_i - scores_j))``,
     the all-pairs hinge loss that :meth:`RankSVM.fit` minimises, in O(n log n)."""
     scores = check_array(scores, ensure_2d=False, dtype=float).ravel()
-    return hinge_oracle(_pair_index(y, groups, scores.shape[0]), scores)[0]
+    return hinge_oracle(pair_index(y, groups, scores.shape[0]), scores)[0]
 
 
 class RankSVM(FittedState, BaseEstimator):
@@ -221,9 +197,10 @@ class RankSVM(FittedState, BaseEstimator):
     -----
     Solver: Joachims' 1-slack cutting planes (SVM-perf, 2006), stabilised around the best
     point as in OCAS (Franc & Sonnenburg, 2009), over explicit kernel features (see
-    :mod:`aipol_mj.ranking.solver`). Each iteration needs the loss and a subgradient over all pairs;
-    both follow from per-sample counts of violated pairs, found by sorting (as in Joachims
-    2006 and Airola et al. 2011) in O(n log n) without listing the pairs.
+    :mod:`aipol_mj.ranking.solver`; the losses: :mod:`aipol_mj.ranking.objectives`). Each
+    iteration needs the loss and a subgradient over all pairs; both follow from per-sample
+    counts of violated pairs, found by sorting (as in Joachims 2006 and Airola et al. 2011)
+    in O(n log n) without listing the pairs.
 
     scikit-learn's estimator checks all pass; ``NOT_APPLICABLE_CHECKS`` lists the regressor
     checks not run, and why (a ranker's score is a pair accuracy, not an R^2).
@@ -322,20 +299,14 @@ class RankSVM(FittedState, BaseEstimator):
         X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True,
                              ensure_min_samples=2)
         check_scale(X)
-        index = _pair_index(y, groups, X.shape[0])
+        index = pair_index(y, groups, X.shape[0])
         if index.n_pairs == 0:
             raise ValueError("No ordered pair to fit: y takes a single value in every group.")
         C = float(self.C)
         self.n_pairs_ = index.n_pairs
         with _one_blas_thread():
             Phi, proj = self._features(X)
-
-            def oracle(w):
-                f = Phi @ w
-                loss, c = hinge_oracle(index, f)
-                return C * loss, -C * (Phi.T @ c)
-
-            return self._solve(oracle, Phi, proj)
+            return self._solve(all_pairs_oracle(index, Phi, C), Phi, proj)
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit_pairs(self, X, pairs, sample_weight=None) -> RankSVM:
@@ -355,45 +326,12 @@ class RankSVM(FittedState, BaseEstimator):
         self._check_numbers()
         X = validate_data(self, X, dtype=np.float64, ensure_min_samples=2)
         check_scale(X)
-        n = X.shape[0]
-        pairs = np.asarray(pairs)
-        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0:
-            raise ValueError(f"pairs must have shape (n_pairs, 2), got {pairs.shape}.")
-        if not np.issubdtype(pairs.dtype, np.integer):
-            if not np.all(np.isfinite(pairs)) or np.any(pairs != np.round(pairs)):
-                raise ValueError("pairs must hold integer row indices.")
-            pairs = pairs.astype(np.int64)
-        if pairs.min() < 0 or pairs.max() >= n:
-            raise ValueError(f"pairs index rows outside X: indices must lie in [0, {n}), got "
-                             f"[{pairs.min()}, {pairs.max()}].")
-        hi, lo = pairs[:, 0].astype(np.intp), pairs[:, 1].astype(np.intp)
-        if np.any(hi == lo):
-            raise ValueError("A pair (i, i) cannot be ordered.")
-        s = (np.ones(hi.size) if sample_weight is None
-             else check_array(sample_weight, ensure_2d=False, dtype=np.float64).ravel())
-        if s.shape[0] != hi.size:
-            raise ValueError(f"sample_weight has {s.shape[0]} values for {hi.size} pairs.")
-        if not np.isfinite(s).all() or np.any(s < 0) or not np.any(s > 0):
-            raise ValueError("sample_weight must be finite and non-negative, with a positive "
-                             "entry.")
         C = float(self.C)
-        with np.errstate(over="ignore"):
-            total = C * float(s.sum())
-        if not np.isfinite(total):
-            raise ValueError(f"C times the total sample_weight overflows float64 (C={C:g}, "
-                             f"weights up to {s.max():.3g}); rescale sample_weight or lower C.")
+        hi, lo, s = check_pairs(pairs, sample_weight, X.shape[0], C)
         self.n_pairs_ = float(s.sum())
         with _one_blas_thread():
             Phi, proj = self._features(X)
-
-            def oracle(w):
-                f = Phi @ w
-                d = f[hi] - f[lo]
-                sv = np.where(d < 1.0, s, 0.0)
-                c = np.bincount(hi, sv, minlength=n) - np.bincount(lo, sv, minlength=n)
-                return C * float(sv.sum() - sv @ d), -C * (Phi.T @ c)
-
-            return self._solve(oracle, Phi, proj)
+            return self._solve(weighted_pairs_oracle(hi, lo, s, Phi, C), Phi, proj)
 
     def _warn_if_constant(self, f: np.ndarray) -> None:
         if not np.ptp(f) > 0:
@@ -405,18 +343,8 @@ class RankSVM(FittedState, BaseEstimator):
             )
 
     def _solve(self, oracle, Phi: np.ndarray, proj: np.ndarray | None) -> RankSVM:
-        check_resolvable(oracle, Phi.shape[1], float(self.C))
-        try:
-            with np.errstate(over="ignore", invalid="ignore"):
-                res = minimize_cutting_planes(oracle, Phi.shape[1], tol=float(self.tol),
-                                              max_iter=int(self.max_iter))
-        except np.linalg.LinAlgError as error:
-            raise ValueError(f"RankSVM's solver failed on these features ({error}); rescale "
-                             "X or lower C.") from None
+        res = solve(oracle, Phi.shape[1], float(self.C), float(self.tol), int(self.max_iter))
         w = res["w"]
-        if not (np.isfinite(w).all() and np.isfinite(res["objective"])):
-            raise ValueError("RankSVM's solution overflowed float64 (X or C too large); "
-                             "rescale X or lower C.")
         if proj is None:
             self.coef_ = w
         else:
@@ -469,28 +397,4 @@ class RankSVM(FittedState, BaseEstimator):
             self._check_params()
         except ValueError as error:
             raise ValueError(f"has a bad parameter: {error}") from None
-        linear = self.kernel == "linear"
-        needed = ("coef_",) if linear else ("landmarks_", "dual_coef_", "gamma_")
-        for attribute in (*needed, "n_features_in_"):
-            if getattr(self, attribute, None) is None:
-                raise ValueError(f"lacks its fitted {attribute!r}")
-        width = self.n_features_in_
-        if isinstance(width, bool) or not isinstance(width, numbers.Integral) or width < 1:
-            raise ValueError(f"has n_features_in_ {width!r}, not a positive integer")
-        shapes = {"coef_": (width,)} if linear else {"dual_coef_": None,
-                                                      "landmarks_": (None, width)}
-        for attribute, shape in shapes.items():
-            value = np.asarray(getattr(self, attribute))
-            if value.dtype.kind not in "biuf" or not np.isfinite(value).all():
-                raise ValueError(f"has a {attribute!r} that is not all finite numbers")
-            if shape is not None and (value.ndim != len(shape) or any(
-                    n is not None and n != m for n, m in zip(shape, value.shape, strict=False))):
-                raise ValueError(f"has a {attribute!r} of shape {value.shape}, not {shape}")
-        if not linear:
-            landmarks, coef = np.asarray(self.landmarks_), np.asarray(self.dual_coef_)
-            if coef.shape != landmarks.shape[:1]:
-                raise ValueError("has landmarks_ and dual_coef_ of mismatched shapes")
-            gamma = self.gamma_
-            if (isinstance(gamma, bool) or not isinstance(gamma, numbers.Real)
-                    or not np.isfinite(gamma) or gamma <= 0):
-                raise ValueError(f"has gamma_ {gamma!r}, not a positive finite number")
+        check_kernel_state(vars(self), self.kernel)

@@ -187,3 +187,19 @@ def check_resolvable(oracle: Oracle, dim: int, C: float) -> None:
             "X and y (the bound falls with more pairs and larger features), "
             "or rescale X."
         )
+
+
+def solve(oracle: Oracle, dim: int, C: float, tol: float, max_iter: int) -> dict:
+    """`minimize_cutting_planes` on ``oracle`` after `check_resolvable`, with its failures
+    (a singular QP, an overflowing solution) as ValueErrors that say what to change."""
+    check_resolvable(oracle, dim, C)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            res = minimize_cutting_planes(oracle, dim, tol=tol, max_iter=max_iter)
+    except np.linalg.LinAlgError as error:
+        raise ValueError(f"RankSVM's solver failed on these features ({error}); rescale "
+                         "X or lower C.") from None
+    if not (np.isfinite(res["w"]).all() and np.isfinite(res["objective"])):
+        raise ValueError("RankSVM's solution overflowed float64 (X or C too large); "
+                         "rescale X or lower C.")
+    return res
