@@ -21,6 +21,7 @@ from __future__ import annotations
 import numbers
 import os
 import threading
+from typing import Any, Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
@@ -75,14 +76,20 @@ def max_threads() -> int:
     return THREADS_PER_CPU * usable_cpus()
 
 
+@runtime_checkable
+class OwnTransitionModel(Protocol):
+    """An env that brings its own transition model (``aipol_mj.reference``: its equations)."""
+
+    def transition_model(self, nthread: int | None = None) -> Any: ...
+
+
 def model_for(env, nthread: int | None = None):
     """The transition model of ``env``: its own (``env.transition_model(nthread)``, e.g. an
     ``aipol_mj.reference`` model given by equations), else a `TransitionModel` of its MuJoCo
     physics. Both offer ``get_state``, ``set_state``, ``predict``, ``branches``, ``n_actions``,
     ``n_sub_steps`` and ``close``."""
-    own = getattr(env, "transition_model", None)
-    if callable(own):
-        return own(nthread=nthread)
+    if isinstance(env, OwnTransitionModel):
+        return env.transition_model(nthread=nthread)
     return TransitionModel(env, nthread=nthread)
 
 
@@ -189,7 +196,7 @@ class TransitionModel:
         self._data = env.physics.data.ptr
         self.n_sub_steps = n_sub_steps(env)
         # dm_control's Environment sets it on the physics (True unless legacy_step=False).
-        self.legacy_step = bool(getattr(env.physics, "legacy_step", True))
+        self.legacy_step = bool(env.physics.legacy_step)
         # One call at a time: the rollout buffers, MjData and StateObservation are shared.
         self._lock = threading.Lock()
         own = sensor_observation(task, env.physics)  # optional, protocol.OPTIONAL

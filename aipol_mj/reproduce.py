@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import os
 import resource
 import time
@@ -41,6 +42,7 @@ from aipol_mj import experiments as ex  # `experiments` names reproduce's argume
 from aipol_mj.experiments.store import ResultStore, RunRecord
 from aipol_mj.experiments.sweep import (
     Experiment,
+    SweepReport,
     available_cpus,
     check_backend,
     default_database,
@@ -278,85 +280,124 @@ def reproduce(
     begin = time.perf_counter()
     names = check_experiments(experiments)
     check_backend(backend, address, workers)
+    built = _build(names, grids, quick)
+    out = prepare_output(out)
+    database = default_database(out)
+    earlier = read_sessions(out)  # a bad timings file is refused now, not after the work
+    session: dict[str, Any] = {  # this invocation's entry of the timings file
+        "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "backend": backend, "scale": "quick" if quick else "paper",
+    }
+    report, stored = _sweep_and_tables(
+        built, out, database, session, quick, announce, yes, backend=backend, address=address,
+        workers=workers, retry_failed=retry_failed, progress=progress)
+    report.sessions = [*earlier, session]
+    report.files += [out / "results.md", out / "index.html"]
+    write = functools.partial(_write_report, report, session, begin, built, stored, quick,
+                              backend, workers)
+    report.videos = existing_videos(out)  # a rerun without videos keeps those it finds
+    write()  # before the videos, so that a failed video loses no table
+    if videos:
+        _record_videos(report, session, progress, reuse_videos)
+        write()
+    return report
+
+
+def _record_videos(report: ReproduceReport, session: dict[str, Any], progress: bool,
+                   reuse: bool) -> None:
+    """One video per domain into the report (its wall time into ``session``); without
+    OpenGL or ffmpeg, a warning in the report instead."""
+    started = time.perf_counter()
+    try:
+        report.videos = record_videos(report.out, progress=progress, reuse=reuse)
+        session["videos_wall_s"] = time.perf_counter() - started
+    except (RuntimeError, ValueError, OSError) as error:  # no OpenGL, no ffmpeg
+        report.warnings.append(f"videos not recorded: {error}")
+
+
+def _sweep_and_tables(built: Sequence[Experiment], out: Path, database: Path,
+                      session: dict[str, Any], quick: bool,
+                      announce: Callable[[str], None] | None, yes: bool,
+                      **options: Any) -> tuple[ReproduceReport, dict[str, list[RunRecord]]]:
+    """The plan announced and confirmed, the runs made, the figures and claims written:
+    the report so far, and the stored runs of each experiment."""
+    with ResultStore(database) as store:
+        plan, costs = plan_reproduction(built, store, out, quick, options["backend"],
+                                        options["workers"], options["retry_failed"])
+        for line in plan.lines() if announce else ():
+            announce(line)
+        _confirm(plan, yes)
+        sweep = _sweep(built, store, plan, costs, session, **options)
+        report = ReproduceReport(out=out, database=database, sweep=sweep)
+        _figures_and_claims(report, built, store, options["progress"], session)
+        return report, _stored(store, built)
+
+
+def _sweep(built: Sequence[Experiment], store: ResultStore, plan: ReproducePlan,
+           costs: RunCosts, session: dict[str, Any], **options: Any) -> SweepReport:
+    """The runs not stored yet, made by `run_sweep` with ``options``; their counts and
+    times recorded in ``session``."""
+    cpu = CpuClock()
+    # Fig. 3's few long runs first, so that no core idles at the end.
+    sweep = run_sweep(sorted(built, key=lambda e: e.name != ex.MAPS), store, cost=costs,
+                      **options)
+    session.update(
+        executed=sweep.executed, reused=sweep.skipped, total=plan.total,
+        failed=sweep.failed, workers=sweep.workers,
+        estimated_cpu_s=plan.cpu_s,
+        sweep_wall_s=sweep.seconds,
+        # Ray's workers run elsewhere: their CPU time is not this machine's to read.
+        sweep_cpu_s=cpu.seconds() if options["backend"] == "local" else None,
+    )
+    return sweep
+
+
+def _write_report(report: ReproduceReport, session: dict[str, Any], begin: float,
+                  built: Sequence[Experiment], stored: dict[str, list[RunRecord]],
+                  quick: bool, backend: str, workers: int | None) -> None:
+    """results.md, index.html and the timings file, as they stand now."""
+    report.seconds = session["total_wall_s"] = time.perf_counter() - begin
+    content = report_content(report, built, stored, quick, backend, workers)
+    (report.out / "results.md").write_text(results_markdown(content))
+    (report.out / "index.html").write_text(report_html(content))
+    write_sessions(report.out, report.sessions)
+
+
+def _build(names: Sequence[str], grids: dict[str, dict[str, Any]] | None,
+           quick: bool) -> list[Experiment]:
+    """The chosen experiments at their scale, ``grids`` applied, each run CPU-timed."""
     grids = dict(grids or {})
     unknown = sorted(set(grids) - set(names))
     if unknown:
         raise ValueError(f"grids for experiments not chosen: {unknown}; chosen: {list(names)}.")
-    built = [
+    return [
         dataclasses.replace(experiment, run=_CPU_TIMED[experiment.name])
         for experiment in (ex.build(name, quick=quick, **grids.get(name, {})) for name in names)
     ]
-    out = prepare_output(out)
-    database = default_database(out)
-    earlier = read_sessions(out)  # a bad timings file is refused now, not after the work
-    session: dict[str, Any] = {
-        "started": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "backend": backend,
-        "scale": "quick" if quick else "paper",
-    }
-    with ResultStore(database) as store:
-        plan, costs = plan_reproduction(built, store, out, quick, backend, workers, retry_failed)
-        for line in plan.lines() if announce else ():
-            announce(line)
-        if plan.cpu_s > CONFIRM_CPU_S and not yes:
-            raise ValueError(
-                f"this reproduction ({plan.scale} scale) has {plan.total - plan.stored:,} runs "
-                f"to do, an estimated {_duration(plan.cpu_s)} of CPU time (over "
-                f"{_duration(CONFIRM_CPU_S)}); add --yes (yes=True) to start it, or --quick "
-                "for the reduced scale."
-            )
-        cpu = CpuClock()
-        # Fig. 3's few long runs first, so that no core idles at the end.
-        sweep = run_sweep(
-            sorted(built, key=lambda e: e.name != ex.MAPS),
-            store,
-            backend=backend,
-            address=address,
-            workers=workers,
-            retry_failed=retry_failed,
-            progress=progress,
-            cost=costs,
-        )
-        session.update(
-            executed=sweep.executed, reused=sweep.skipped, total=plan.total,
-            failed=sweep.failed, workers=sweep.workers,
-            estimated_cpu_s=plan.cpu_s,
-            sweep_wall_s=sweep.seconds,
-            # Ray's workers run elsewhere: their CPU time is not this machine's to read.
-            sweep_cpu_s=cpu.seconds() if backend == "local" else None,
-        )
-        report = ReproduceReport(out=out, database=database, sweep=sweep)
-        started = time.perf_counter()
-        for experiment in tqdm(built, desc="figures and tables", unit="figure",
-                               disable=not progress):
-            report.files.extend(write_experiment(experiment, store, out))
-            table = ex.table(experiment.name, experiment_records(store, experiment))
-            report.claims.extend(claims_of(experiment.name, table))
-        session["figures_wall_s"] = time.perf_counter() - started
-        stored = _stored(store, built)
-    sessions = [*earlier, session]
-    report.sessions = sessions
-    results, page = out / "results.md", out / "index.html"
-    report.files += [results, page]
 
-    def write_report() -> None:
-        report.seconds = session["total_wall_s"] = time.perf_counter() - begin
-        content = report_content(report, built, stored, quick, backend, workers)
-        results.write_text(results_markdown(content))
-        page.write_text(report_html(content))
-        write_sessions(out, sessions)
 
-    report.videos = existing_videos(out)  # a rerun without videos keeps those it finds
-    write_report()  # before the videos, so that a failed video loses no table
-    if videos:
-        started = time.perf_counter()
-        try:
-            report.videos = record_videos(out, progress=progress, reuse=reuse_videos)
-            session["videos_wall_s"] = time.perf_counter() - started
-        except (RuntimeError, ValueError, OSError) as error:  # no OpenGL, no ffmpeg
-            report.warnings.append(f"videos not recorded: {error}")
-        write_report()
-    return report
+def _confirm(plan: ReproducePlan, yes: bool) -> None:
+    """Refuses work estimated above `CONFIRM_CPU_S` unless ``yes``."""
+    if plan.cpu_s > CONFIRM_CPU_S and not yes:
+        raise ValueError(
+            f"this reproduction ({plan.scale} scale) has {plan.total - plan.stored:,} runs "
+            f"to do, an estimated {_duration(plan.cpu_s)} of CPU time (over "
+            f"{_duration(CONFIRM_CPU_S)}); add --yes (yes=True) to start it, or --quick "
+            "for the reduced scale."
+        )
+
+
+def _figures_and_claims(report: ReproduceReport, built: Sequence[Experiment],
+                        store: ResultStore, progress: bool, session: dict[str, Any]) -> None:
+    """Each experiment's figures and tables written, its claims read from its table; their
+    wall time into ``session``."""
+    started = time.perf_counter()
+    for experiment in tqdm(built, desc="figures and tables", unit="figure",
+                           disable=not progress):
+        report.files.extend(write_experiment(experiment, store, report.out))
+        table = ex.table(experiment.name, experiment_records(store, experiment))
+        report.claims.extend(claims_of(experiment.name, table))
+    session["figures_wall_s"] = time.perf_counter() - started
 
 
 def _cpu_timed(run, config: dict, seed: int) -> dict[str, Any]:

@@ -28,7 +28,8 @@ from dm_control.rl import control
 
 from aipol_mj import archive, suite
 from aipol_mj.ranking import Ranker, ranker_name, restore_ranker
-from aipol_mj.suite import dm_control_tasks
+from aipol_mj.suite import dm_control_tasks, protocol
+from aipol_mj.suite.environment import step_limit
 
 FORMAT = "aipol_mj.AIPoL"
 FORMAT_VERSION = 1
@@ -42,6 +43,7 @@ EPISODE_ARGUMENTS = ("time_limit", "start", "stop_on_success")
 # A task keeps its named action set as `action_set`; `actions` are that set's rows.
 _ARGUMENT_ATTRIBUTES = {"actions": "action_set"}
 _NOT_ARGUMENTS = ("random", "environment_kwargs")
+_MISSING = object()  # a task that keeps no value of an argument
 
 
 def _task_factory(domain: str, task_name: str):
@@ -81,17 +83,16 @@ def task_arguments(env: control.Environment, domain: str | None, task_name: str 
     arguments = {}
     for name in dict.fromkeys([*names, *extra]):
         if name == "time_limit":
-            steps = float(getattr(env, "_step_limit", math.inf))
-            limit = steps * float(env.control_timestep())
+            limit = step_limit(env) * float(env.control_timestep())
             arguments[name] = float(f"{limit:.12g}") if math.isfinite(limit) else None
             continue
-        attribute = _ARGUMENT_ATTRIBUTES.get(name)
-        if attribute is None or not hasattr(task, attribute):
-            attribute = name
-        if hasattr(task, attribute):
-            value = _plain(getattr(task, attribute))
-            if value is not None:
-                arguments[name] = value
+        value = _MISSING
+        if name in _ARGUMENT_ATTRIBUTES:
+            value = protocol.task_argument(task, _ARGUMENT_ATTRIBUTES[name], _MISSING)
+        if value is _MISSING:
+            value = protocol.task_argument(task, name, _MISSING)
+        if value is not _MISSING and (value := _plain(value)) is not None:
+            arguments[name] = value
     return arguments
 
 
@@ -100,11 +101,11 @@ def task_signature(env: control.Environment) -> dict[str, Any]:
     observations, actions, control step."""
     task = env.task
     # A wrapped task (dm_control's, made AIPoL-ready) is identified by the task it wraps.
-    task_class = type(getattr(task, "inner", task))
+    task_class = type(protocol.wrapped_task(task))
     module = type(task).__module__
     domain = task_name = None
-    if isinstance(getattr(task, "name", None), tuple):  # dm_control's task made AIPoL-ready
-        domain, task_name = task.name
+    if protocol.task_names(task) is not None:  # dm_control's task made AIPoL-ready
+        domain, task_name = protocol.task_names(task)
     elif module.startswith(_SUITE_MODULE):
         domain = module[len(_SUITE_MODULE) :]
         tasks = suite.TASKS_BY_DOMAIN.get(domain, ())

@@ -93,6 +93,8 @@ class SarsaLambda:
     def __init__(self, config: SarsaConfig | None = None, seed: int | None = None) -> None:
         self.config = config if config is not None else SarsaConfig()
         self.seed = seed
+        self.weights_: np.ndarray | None = None  # set by fit (or load)
+        self._env: control.Environment | None = None  # see bind
 
     # Learning ------------------------------------------------------------------------------
 
@@ -184,7 +186,7 @@ class SarsaLambda:
     @property
     def env(self) -> control.Environment | None:
         """The env `act_now` reads (see `bind`)."""
-        return getattr(self, "_env", None)
+        return self._env
 
     def act_now(self) -> int:
         """The greedy action index for the bound env's current observation."""
@@ -230,5 +232,5 @@ class SarsaLambda:
         return agent
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "weights_"):
+        if self.weights_ is None:
             raise RuntimeError("This SarsaLambda is not fitted yet; call fit(env) first.")

@@ -166,8 +166,6 @@ def load_agent(args: argparse.Namespace, task_kwargs: dict[str, Any],
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     resolve_task(args, agent_names_it=args.agent is not None)
     task = args.task
     task_kwargs = _task_kwargs(args)
@@ -208,6 +206,21 @@ def _run_evaluate(args: argparse.Namespace) -> int:
                 f"Cannot write the --json file {args.json}: "
                 f"{error.strerror or type(error).__name__}."
             ) from None
+    finished = _collect(args, records, unit)
+    result = {"runs": finished, "summary": summarize(finished)}
+    print(f"AIPoL on {args.domain}/{task}: {what}, {time.perf_counter() - started:.1f} s")
+    print(format_summary(result["summary"]))
+    if args.json is not None:
+        _write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _collect(args: argparse.Namespace, records, unit: str) -> list[dict[str, Any]]:
+    """The records of the runs, with a progress bar; on Ctrl-C or SIGTERM the runs in flight
+    stop and the finished ones are written to ``--json`` before the interrupt goes on."""
+    from tqdm import tqdm
+
     finished: list[dict[str, Any]] = []
     try:
         with sigterm_raises():
@@ -221,13 +234,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             print(f"interrupted: wrote the {len(finished)} finished {unit}s to {args.json}",
                   file=sys.stderr)
         raise
-    result = {"runs": finished, "summary": summarize(finished)}
-    print(f"AIPoL on {args.domain}/{task}: {what}, {time.perf_counter() - started:.1f} s")
-    print(format_summary(result["summary"]))
-    if args.json is not None:
-        _write_json(args.json, result)
-        print(f"wrote {args.json}")
-    return 0
+    return finished
 
 
 def format_summary(summary: dict[str, Any]) -> str:

@@ -29,6 +29,7 @@ import os
 import socket
 import time
 import traceback
+import types
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -72,8 +73,8 @@ def config_hash(config: Mapping[str, Any]) -> str:
 
 
 def _check_importable(run: Callable) -> None:
-    module = getattr(run, "__module__", None)
-    qualname = getattr(run, "__qualname__", "")
+    function = isinstance(run, types.FunctionType)
+    module, qualname = (run.__module__, run.__qualname__) if function else (None, "")
     found = None
     if module and "<" not in qualname:
         try:
@@ -364,14 +365,7 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
     names = [e.name for e in experiments]
     report = SweepReport()
     begin = time.perf_counter()
-    pending = []
-    for experiment in experiments:
-        done = store.done_keys(experiment.name, include_failed=not retry_failed)
-        for digest, seed, config in experiment.keys():
-            if (digest, seed) in done:
-                report.skipped += 1
-            else:
-                pending.append((experiment, digest, seed, config))
+    pending = _pending(experiments, store, retry_failed, report)
     if not pending:
         report.seconds = time.perf_counter() - begin
         return report
@@ -400,16 +394,7 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
                 bar.set_postfix_str(f"0/{len(pending)} runs", refresh=False)
             for future in concurrent.futures.as_completed(futures):
                 item = futures.pop(future)
-                experiment, digest, seed, config = item
-                fields = _fields_of(future)
-                store.record(experiment.name, digest, seed, config, **fields)
-                report.executed += 1
-                if fields["status"] == "failed":
-                    report.failed += 1
-                    report.errors.append(
-                        f"{experiment.name} seed {seed} {canonical_json(config)}: "
-                        f"{last_line(fields['error'])}"
-                    )
+                _record(store, report, item, _fields_of(future))
                 if cost is not None:
                     failed = f", {report.failed} failed" if report.failed else ""
                     bar.set_postfix_str(f"{report.executed}/{len(pending)} runs{failed}",
@@ -422,6 +407,35 @@ def _run_locked(experiments, store, backend, address, workers, retry_failed, pro
         executor.shutdown(cancel=not completed)
     report.seconds = time.perf_counter() - begin
     return report
+
+
+def _pending(experiments: list[Experiment], store: ResultStore, retry_failed: bool,
+             report: SweepReport) -> list[tuple]:
+    """The (experiment, digest, seed, config) not stored yet; the stored ones counted as
+    skipped in ``report``."""
+    pending = []
+    for experiment in experiments:
+        done = store.done_keys(experiment.name, include_failed=not retry_failed)
+        for digest, seed, config in experiment.keys():
+            if (digest, seed) in done:
+                report.skipped += 1
+            else:
+                pending.append((experiment, digest, seed, config))
+    return pending
+
+
+def _record(store: ResultStore, report: SweepReport, item: tuple,
+            fields: dict[str, Any]) -> None:
+    """One run's outcome stored, and counted in ``report`` (its error line if it failed)."""
+    experiment, digest, seed, config = item
+    store.record(experiment.name, digest, seed, config, **fields)
+    report.executed += 1
+    if fields["status"] == "failed":
+        report.failed += 1
+        report.errors.append(
+            f"{experiment.name} seed {seed} {canonical_json(config)}: "
+            f"{last_line(fields['error'])}"
+        )
 
 
 def _weight(cost: Callable[[Experiment, dict], float], experiment: Experiment,

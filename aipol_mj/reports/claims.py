@@ -110,7 +110,7 @@ def _friction(rows: Rows) -> list[Claim]:
         return [Claim(name, "steps to the goal vs friction (Fig. 1)", "-", "no finished runs")]
     closest = min(frictions, key=lambda f: abs(f - 0.01))
     aipol = [by[closest, m] for m in ("model_based", "model_free") if (closest, m) in by]
-    claims = [
+    return [
         Claim(
             name,
             f"friction {closest:g}, 1 CD of 1,000 states: both AIPoL variants reach the goal",
@@ -121,76 +121,74 @@ def _friction(rows: Rows) -> list[Claim]:
                 if (closest, method) in by
             ),
             _share(sum(r["successes"] for r in aipol), sum(r["runs"] for r in aipol)),
-        )
+        ),
+        _friction_compare(
+            by, frictions, 0.01, 0.02,
+            "moderate friction ].01, .02]: AIPoL outperforms SARSA",
+            "significantly better (Fig. 1)", "aipol",
+        ),
+        _friction_compare(
+            by, frictions, 0.0, 0.005,
+            "low friction: SARSA outperforms AIPoL (quasi-reversible dynamics)",
+            "AIPoL dominated by SARSA (Fig. 1)", "sarsa",
+        ),
+        _friction_above(by, frictions),
     ]
 
-    def compare(low: float, high: float, label: str, paper: str, winner: str) -> None:
-        """``winner`` ('aipol' or 'sarsa') needs fewer mean steps in ]low, high]."""
-        chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
-        if not chosen:
-            claims.append(Claim(name, label, paper, f"the grid has no friction in ]{low:g}, "
-                                f"{high:g}]", NOT_TESTED))
-            return
-        pairs = [
-            (f, by[f, "model_based"], by[f, "sarsa"])
-            for f in chosen
-            if (f, "model_based") in by
-            and (f, "sarsa") in by
-            and by[f, "model_based"]["steps_mean"] is not None
-            and by[f, "sarsa"]["steps_mean"] is not None
-        ]
-        if not pairs:
-            claims.append(Claim(name, label, paper, "no finished runs of both methods"))
-            return
-        both_fail = [f for f, a, s in pairs if not a["successes"] and not s["successes"]]
-        decided = [(f, a, s) for f, a, s in pairs if f not in both_fail]
-        better = {
-            "aipol": [(f, a, s) for f, a, s in decided if a["steps_mean"] < s["steps_mean"]],
-            "sarsa": [(f, a, s) for f, a, s in decided if s["steps_mean"] < a["steps_mean"]],
-        }
-        loser = "sarsa" if winner == "aipol" else "aipol"
-        who = {"aipol": "AIPoL (known model)", "sarsa": "SARSA"}
 
-        def listed(items) -> str:
-            return "; ".join(
-                f"at {f:g}, {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in items
-            )
+def _friction_compare(by: Mapping[tuple, Mapping[str, Any]], frictions: list[float],
+                      low: float, high: float, label: str, paper: str, winner: str) -> Claim:
+    """``winner`` ('aipol' or 'sarsa') needs fewer mean steps in ]low, high]."""
+    name = ex.FRICTION
+    chosen = [f for f in frictions if low < f <= high or (low == 0 and f == 0)]
+    if not chosen:
+        return Claim(name, label, paper, f"the grid has no friction in ]{low:g}, {high:g}]",
+                     NOT_TESTED)
+    pairs = [
+        (f, by[f, "model_based"], by[f, "sarsa"])
+        for f in chosen
+        if (f, "model_based") in by
+        and (f, "sarsa") in by
+        and by[f, "model_based"]["steps_mean"] is not None
+        and by[f, "sarsa"]["steps_mean"] is not None
+    ]
+    if not pairs:
+        return Claim(name, label, paper, "no finished runs of both methods")
+    both_fail = [f for f, a, s in pairs if not a["successes"] and not s["successes"]]
+    decided = [(f, a, s) for f, a, s in pairs if f not in both_fail]
+    better = {
+        "aipol": [(f, a, s) for f, a, s in decided if a["steps_mean"] < s["steps_mean"]],
+        "sarsa": [(f, a, s) for f, a, s in decided if s["steps_mean"] < a["steps_mean"]],
+    }
+    loser = "sarsa" if winner == "aipol" else "aipol"
+    who = {"aipol": "AIPoL (known model)", "sarsa": "SARSA"}
 
-        parts = [
-            f"{who[winner]} needs fewer mean steps at {len(better[winner])} of the "
-            f"{len(decided)} frictions where either reaches the goal"
-            + (f" (AIPoL vs SARSA: {listed(better[winner])})" if better[winner] else "")
-        ]
-        if better[loser]:
-            parts.append(f"{who[loser]} needs fewer {listed(better[loser])}")
-        if both_fail:
-            parts.append(
-                "both miss the goal (1,000 steps, the cap) at "
-                + ", ".join(f"{f:g}" for f in both_fail)
-                + f": the claim holds at {len(better[winner])} of the {len(pairs)} frictions "
-                "of its range"
-            )
-        # The claim is over its whole range: a friction where neither method reaches the
-        # goal is one where it does not hold.
-        claims.append(
-            Claim(name, label, paper, "; ".join(parts), _share(len(better[winner]), len(pairs)))
+    def listed(items) -> str:
+        return "; ".join(
+            f"at {f:g}, {a['steps_mean']:.0f} vs {s['steps_mean']:.0f}" for f, a, s in items
         )
 
-    compare(
-        0.01,
-        0.02,
-        "moderate friction ].01, .02]: AIPoL outperforms SARSA",
-        "significantly better (Fig. 1)",
-        "aipol",
-    )
-    compare(
-        0.0,
-        0.005,
-        "low friction: SARSA outperforms AIPoL (quasi-reversible dynamics)",
-        "AIPoL dominated by SARSA (Fig. 1)",
-        "sarsa",
-    )
-    # "Both fail above .02": only frictions above .02 test it.
+    parts = [
+        f"{who[winner]} needs fewer mean steps at {len(better[winner])} of the "
+        f"{len(decided)} frictions where either reaches the goal"
+        + (f" (AIPoL vs SARSA: {listed(better[winner])})" if better[winner] else "")
+    ]
+    if better[loser]:
+        parts.append(f"{who[loser]} needs fewer {listed(better[loser])}")
+    if both_fail:
+        parts.append(
+            "both miss the goal (1,000 steps, the cap) at "
+            + ", ".join(f"{f:g}" for f in both_fail)
+            + f": the claim holds at {len(better[winner])} of the {len(pairs)} frictions "
+            "of its range"
+        )
+    # The claim is over its whole range: a friction where neither method reaches the
+    # goal is one where it does not hold.
+    return Claim(name, label, paper, "; ".join(parts), _share(len(better[winner]), len(pairs)))
+
+
+def _friction_above(by: Mapping[tuple, Mapping[str, Any]], frictions: list[float]) -> Claim:
+    """The claim that every method fails above .02: only frictions above .02 test it."""
     above = [f for f in frictions if f > 0.02]
     if not above:
         measured = f"the grid stops at friction {max(frictions):g}: no run above .02"
@@ -206,16 +204,13 @@ def _friction(rows: Rows) -> list[Claim]:
             f".02 ({', '.join(f'{f:g}' for f in above)})"
         )
         verdict = _share(len(fail), len(done))
-    claims.append(
-        Claim(
-            name,
-            "high friction: the engine cannot climb the hill, every method fails",
-            "both fail above .02 (paper's dynamics)",
-            measured,
-            verdict,
-        )
+    return Claim(
+        ex.FRICTION,
+        "high friction: the engine cannot climb the hill, every method fails",
+        "both fail above .02 (paper's dynamics)",
+        measured,
+        verdict,
     )
-    return claims
 
 
 # Fig. 2 ---------------------------------------------------------------------------------------
@@ -228,7 +223,6 @@ _FEW_STATES = 100
 
 def _bicycle(rows: Rows) -> list[Claim]:
     """The paper's two bicycle claims for each bicycle and recipe the table holds."""
-    name = ex.BICYCLE
     claims = []
     groups: dict[tuple, list] = {}
     for row in rows:
@@ -254,47 +248,50 @@ def _bicycle(rows: Rows) -> list[Claim]:
             row = by.get(cell)
             if row is not None:
                 claims.append(Claim(
-                    name, claim + where, paper,
+                    ex.BICYCLE, claim + where, paper,
                     f"{_count(row)} balance {row['steps']:,} steps",
                     _share(row["successes"], row["runs"]), beyond=paper == NOT_IN_PAPER,
                 ))
-        perfect = [r for r in mine if r["runs"] and r["successes"] == r["runs"]]
-        fewest = min(perfect, key=lambda r: (r["n_cds"] * r["cd_length"], r["n_cds"]), default=None)
-        # Reproduced where a few, short budget balances in every run; partly where one
-        # balances in some runs; a large budget balancing says nothing of the claim.
-        small = [r for r in mine if r["runs"] and r["n_cds"] * r["cd_length"] <= _FEW_STATES]
-        if not any(r["runs"] for r in mine):
-            verdict = NOT_MEASURED
-        elif not small:
-            verdict = NOT_TESTED
-        elif any(r["successes"] == r["runs"] for r in small):
-            verdict = REPRODUCED
-        else:
-            verdict = PARTLY if any(r["successes"] for r in small) else NOT_REPRODUCED
-        best = max(small, key=lambda r: r["successes"] / r["runs"], default=None)
-        best_text = (
-            f"; the best budget of at most {_FEW_STATES} states: {best['n_cds']} x "
-            f"{best['cd_length']} ({best['cd_start']} start), "
-            f"{runs_text(best['successes'], best['runs'])} balance"
-            if best is not None and best is not fewest else ""
-        )
-        claims.append(
-            Claim(
-                name,
-                "few, short CDs are enough (Fig. 2)" + where,
-                "20 x 5 (random), 1 x 5 (equilibrium)",
-                (
-                    f"the smallest CD budget where every run balances: {fewest['n_cds']} "
-                    f"CD{'s' if fewest['n_cds'] != 1 else ''} x {fewest['cd_length']} states "
-                    f"({fewest['cd_start']} start, "
-                    f"{runs_text(fewest['runs'])})"
-                    if fewest
-                    else "no CD budget of this grid balances in every run"
-                ) + best_text,
-                verdict,
-            )
-        )
+        claims.append(_few_short_cds(mine, where))
     return claims
+
+
+def _few_short_cds(mine: Rows, where: str) -> Claim:
+    """Fig. 2's "few, short CDs are enough" on one bicycle and recipe's rows."""
+    perfect = [r for r in mine if r["runs"] and r["successes"] == r["runs"]]
+    fewest = min(perfect, key=lambda r: (r["n_cds"] * r["cd_length"], r["n_cds"]), default=None)
+    # Reproduced where a few, short budget balances in every run; partly where one
+    # balances in some runs; a large budget balancing says nothing of the claim.
+    small = [r for r in mine if r["runs"] and r["n_cds"] * r["cd_length"] <= _FEW_STATES]
+    if not any(r["runs"] for r in mine):
+        verdict = NOT_MEASURED
+    elif not small:
+        verdict = NOT_TESTED
+    elif any(r["successes"] == r["runs"] for r in small):
+        verdict = REPRODUCED
+    else:
+        verdict = PARTLY if any(r["successes"] for r in small) else NOT_REPRODUCED
+    best = max(small, key=lambda r: r["successes"] / r["runs"], default=None)
+    best_text = (
+        f"; the best budget of at most {_FEW_STATES} states: {best['n_cds']} x "
+        f"{best['cd_length']} ({best['cd_start']} start), "
+        f"{runs_text(best['successes'], best['runs'])} balance"
+        if best is not None and best is not fewest else ""
+    )
+    return Claim(
+        ex.BICYCLE,
+        "few, short CDs are enough (Fig. 2)" + where,
+        "20 x 5 (random), 1 x 5 (equilibrium)",
+        (
+            f"the smallest CD budget where every run balances: {fewest['n_cds']} "
+            f"CD{'s' if fewest['n_cds'] != 1 else ''} x {fewest['cd_length']} states "
+            f"({fewest['cd_start']} start, "
+            f"{runs_text(fewest['runs'])})"
+            if fewest
+            else "no CD budget of this grid balances in every run"
+        ) + best_text,
+        verdict,
+    )
 
 
 # Fig. 3 ---------------------------------------------------------------------------------------
@@ -407,8 +404,18 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
     tag = f"[{units} units, {cds} CDs] "
     grid = [r for r in rows if not r.get("control", False)]
     controls = [r for r in rows if r.get("control", False)]
+    claims = _pendulum_paper_cells(name, tag, grid)
+    default = _pendulum_default(name, tag, cds, grid)
+    if default is not None:
+        claims.append(default)
+    if controls:
+        claims.append(_pendulum_control(name, tag, grid, controls))
+    return claims + _pendulum_kernels(name, tag, grid)
+
+
+def _pendulum_paper_cells(name: str, tag: str, grid: Rows) -> list[Claim]:
+    """The paper's cells: C = 1 with 1/sigma^2 in [1.7, 2.7], both very small, Table 1's."""
     claims = []
-    gammas = sorted({r["gamma"] for r in grid})
     good = [r for r in grid if r["C"] == 1.0 and 1.7 <= r["gamma"] <= 2.7]
     if good:
         verdict = _pool_verdict(good)
@@ -449,76 +456,84 @@ def _pendulum_reading(name: str, cds: str, units: str, rows: Rows) -> list[Claim
                 _pool_verdict(table_1),
             )
         )
+    return claims
+
+
+def _pendulum_default(name: str, tag: str, cds: str, grid: Rows) -> Claim | None:
+    """This package's default cell and its neighbours (None if the grid misses it)."""
     default = AIPoLConfig.for_domain("pendulum")
     ranker = default.u.ranker
     mine = [r for r in grid if r["C"] == ranker.C and r["gamma"] == ranker.gamma]
-    if mine:
-        near = _neighbours(grid, default.u.ranker.C, default.u.ranker.gamma)
-        worst = min(near, key=lambda r: r["successes"] / max(r["runs"], 1)) if near else None
-        worst_text = (
-            f"; its worst neighbouring cell (C {worst['C']:g}, 1/sigma^2 {worst['gamma']:g}): "
-            f"{runs_text(worst['successes'], worst['runs'])}"
-            if worst
-            else ""
-        )
-        verdict = _pool_verdict(mine)
-        if verdict == REPRODUCED and worst and worst["successes"] < worst["runs"]:
-            verdict = PARTLY
-        claims.append(
-            Claim(
-                name,
-                tag + f"this package's default C = {default.u.ranker.C:g}, 1/sigma^2 = "
-                f"{default.u.ranker.gamma:g} ({default.planner.lookahead}-step look-ahead, tail "
-                f"{default.planner.tail}; aipol_mj.aipol.config.DEVIATIONS)"
-                + (", with Fig. 4's CD" if cds == "paper" else "")
-                + ": it and its neighbouring cells succeed",
-                NOT_IN_PAPER,
-                _pool(mine) + worst_text,
-                verdict,
-                beyond=True,
-            )
-        )
-    if controls:
-        learned = sum(r["successes"] for r in grid) / max(sum(r["runs"] for r in grid), 1)
-        failed = sum(r["runs"] - r["successes"] for r in controls)
-        total = sum(r["runs"] for r in controls)
-        verdict = _share(failed, total)
-        if verdict == PARTLY and 1 - failed / total >= learned:
-            verdict = NOT_REPRODUCED  # the constant U does as well as the learned ones
-        claims.append(
-            Claim(
-                name,
-                tag + "control: the same planner on a constant U fails (U does the work)",
-                NOT_IN_PAPER,
-                _pool(controls, cells=False),
-                verdict,
-                beyond=True,
-            )
-        )
-    if len(gammas) > 1:
-        wide = [r for r in grid if r["gamma"] == gammas[0]]
-        reached, successes = sum(r["reached_up"] for r in wide), sum(r["successes"] for r in wide)
-        runs = sum(r["runs"] for r in wide)
-        claims.append(
-            Claim(
-                name,
-                tag + f"widest kernel (1/sigma^2 = {gammas[0]:g}): up, then falls over",
-                "reaches the top, falls on the other side",
-                f"{runs_text(reached, runs)} reach the up-state; {successes} of them stay up",
-                _share(reached - successes, runs),
-            )
-        )
-        narrow = [r for r in grid if r["gamma"] == gammas[-1]]
-        reached = sum(r["reached_up"] for r in narrow)
-        runs = sum(r["runs"] for r in narrow)
-        claims.append(
-            Claim(
-                name,
-                tag + f"narrowest kernel (1/sigma^2 = {gammas[-1]:g}): no generalisation, "
-                "never up",
-                "does not reach the top",
-                f"{runs_text(reached, runs)} reach the up-state",
-                _share(runs - reached, runs),
-            )
-        )
-    return claims
+    if not mine:
+        return None
+    near = _neighbours(grid, default.u.ranker.C, default.u.ranker.gamma)
+    worst = min(near, key=lambda r: r["successes"] / max(r["runs"], 1)) if near else None
+    worst_text = (
+        f"; its worst neighbouring cell (C {worst['C']:g}, 1/sigma^2 {worst['gamma']:g}): "
+        f"{runs_text(worst['successes'], worst['runs'])}"
+        if worst
+        else ""
+    )
+    verdict = _pool_verdict(mine)
+    if verdict == REPRODUCED and worst and worst["successes"] < worst["runs"]:
+        verdict = PARTLY
+    return Claim(
+        name,
+        tag + f"this package's default C = {default.u.ranker.C:g}, 1/sigma^2 = "
+        f"{default.u.ranker.gamma:g} ({default.planner.lookahead}-step look-ahead, tail "
+        f"{default.planner.tail}; aipol_mj.aipol.config.DEVIATIONS)"
+        + (", with Fig. 4's CD" if cds == "paper" else "")
+        + ": it and its neighbouring cells succeed",
+        NOT_IN_PAPER,
+        _pool(mine) + worst_text,
+        verdict,
+        beyond=True,
+    )
+
+
+def _pendulum_control(name: str, tag: str, grid: Rows, controls: Rows) -> Claim:
+    """The control: a constant U through the same planner fails where U succeeds."""
+    learned = sum(r["successes"] for r in grid) / max(sum(r["runs"] for r in grid), 1)
+    failed = sum(r["runs"] - r["successes"] for r in controls)
+    total = sum(r["runs"] for r in controls)
+    verdict = _share(failed, total)
+    if verdict == PARTLY and 1 - failed / total >= learned:
+        verdict = NOT_REPRODUCED  # the constant U does as well as the learned ones
+    return Claim(
+        name,
+        tag + "control: the same planner on a constant U fails (U does the work)",
+        NOT_IN_PAPER,
+        _pool(controls, cells=False),
+        verdict,
+        beyond=True,
+    )
+
+
+def _pendulum_kernels(name: str, tag: str, grid: Rows) -> list[Claim]:
+    """The widest kernel reaches the top then falls; the narrowest never reaches it."""
+    gammas = sorted({r["gamma"] for r in grid})
+    if len(gammas) <= 1:
+        return []
+    wide = [r for r in grid if r["gamma"] == gammas[0]]
+    reached, successes = sum(r["reached_up"] for r in wide), sum(r["successes"] for r in wide)
+    runs = sum(r["runs"] for r in wide)
+    narrow = [r for r in grid if r["gamma"] == gammas[-1]]
+    reached_narrow = sum(r["reached_up"] for r in narrow)
+    runs_narrow = sum(r["runs"] for r in narrow)
+    return [
+        Claim(
+            name,
+            tag + f"widest kernel (1/sigma^2 = {gammas[0]:g}): up, then falls over",
+            "reaches the top, falls on the other side",
+            f"{runs_text(reached, runs)} reach the up-state; {successes} of them stay up",
+            _share(reached - successes, runs),
+        ),
+        Claim(
+            name,
+            tag + f"narrowest kernel (1/sigma^2 = {gammas[-1]:g}): no generalisation, "
+            "never up",
+            "does not reach the top",
+            f"{runs_text(reached_narrow, runs_narrow)} reach the up-state",
+            _share(runs_narrow - reached_narrow, runs_narrow),
+        ),
+    ]

@@ -232,45 +232,60 @@ def maps_figure(result: Mapping[str, Any], path: str | Path, seed: int | None = 
     """Fig. 3: the CD, U, SARSA's value, one AIPoL trajectory and the three policy maps."""
     positions, velocities = np.array(result["positions"]), np.array(result["velocities"])
     extent = (positions[0], positions[-1], velocities[0], velocities[-1])
-    names = result["action_names"]
-    colours = ListedColormap([ACTION_COLOURS.get(name, "grey") for name in names])
     figure = Figure(layout="constrained", figsize=(17, 8))
     panels = figure.subplots(2, 4)
+    _value_maps(figure, panels[0], result, extent)
+    _policy_maps(panels[1], result, extent)
+    suffix = "" if seed is None else f" (run seed {seed})"
+    figure.suptitle(f"Mountain car: AIPoL and SARSA over the state plane{suffix}")
+    return _save(figure, path)
 
-    def plane(axes, title):
-        axes.set_xlim(extent[0], extent[1])
-        axes.set_ylim(extent[2], extent[3])
-        axes.set_xlabel("position x (m)")
-        axes.set_ylabel("velocity dx/dt (m/s)")
-        axes.set_title(title)
 
+def _state_plane(axes, extent: tuple, title: str) -> None:
+    """The mountain car's (position, velocity) plane on ``axes``, titled."""
+    axes.set_xlim(extent[0], extent[1])
+    axes.set_ylim(extent[2], extent[3])
+    axes.set_xlabel("position x (m)")
+    axes.set_ylabel("velocity dx/dt (m/s)")
+    axes.set_title(title)
+
+
+def _value_maps(figure: Figure, row, result: Mapping[str, Any], extent: tuple) -> None:
+    """Fig. 3's first row: the CD (a), U (b), SARSA's value (c) and a trajectory (d)."""
     cd = np.array(result["cd"])
-    panels[0, 0].plot(cd[:, 0], cd[:, 1], ".", markersize=2, color="black")
-    panels[0, 0].plot(cd[0, 0], cd[0, 1], "o", color="tab:orange", label="start (target state)")
-    panels[0, 0].legend(loc="lower right", fontsize=8)
-    plane(panels[0, 0], f"(a) counter-demonstration ({len(cd)} states, neutral)")
+    row[0].plot(cd[:, 0], cd[:, 1], ".", markersize=2, color="black")
+    row[0].plot(cd[0, 0], cd[0, 1], "o", color="tab:orange", label="start (target state)")
+    row[0].legend(loc="lower right", fontsize=8)
+    _state_plane(row[0], extent, f"(a) counter-demonstration ({len(cd)} states, neutral)")
     # U is a ranking: only its order means something, so it is shown rescaled to [0, 1].
     u = np.array(result["u"], dtype=float)
     span = float(np.ptp(u))
     u = (u - u.min()) / span if span > 0 else np.zeros_like(u)
     for axes, values, title, label in (
-        (panels[0, 1], u, "(b) pseudo-value U (AIPoL)",
+        (row[1], u, "(b) pseudo-value U (AIPoL)",
          "U, rescaled to [0, 1]"),
-        (panels[0, 2], np.array(result["sarsa_value"]), "(c) SARSA's value max_a Q",
+        (row[2], np.array(result["sarsa_value"]), "(c) SARSA's value max_a Q",
          "max_a Q (about -steps to the goal)"),
     ):
         image = axes.imshow(values, origin="lower", extent=extent, aspect="auto", cmap="viridis")
         figure.colorbar(image, ax=axes, label=label)
-        plane(axes, title)
+        _state_plane(axes, extent, title)
     path_xy = np.array(result["trajectory"])
-    panels[0, 3].plot(path_xy[:, 0], path_xy[:, 1], "-", color="tab:purple", linewidth=1)
-    panels[0, 3].plot(path_xy[0, 0], path_xy[0, 1], "o", color="tab:orange")
+    row[3].plot(path_xy[:, 0], path_xy[:, 1], "-", color="tab:purple", linewidth=1)
+    row[3].plot(path_xy[0, 0], path_xy[0, 1], "o", color="tab:orange")
     outcome = "goal" if result["trajectory_goal_reached"] else "no goal"
-    plane(panels[0, 3], f"(d) AIPoL (pi_Q) trajectory: {len(path_xy) - 1} steps, {outcome}")
+    _state_plane(row[3], extent,
+                 f"(d) AIPoL (pi_Q) trajectory: {len(path_xy) - 1} steps, {outcome}")
+
+
+def _policy_maps(row, result: Mapping[str, Any], extent: tuple) -> None:
+    """Fig. 3's second row: the policies pi_U (e), pi_Q (f), SARSA's (g), and their key."""
+    names = result["action_names"]
+    colours = ListedColormap([ACTION_COLOURS.get(name, "grey") for name in names])
     for axes, key, title in (
-        (panels[1, 0], "pi_u", "(e) policy pi_U (known model)"),
-        (panels[1, 1], "pi_q", "(f) policy pi_Q (model-free)"),
-        (panels[1, 2], "pi_sarsa", "(g) SARSA's greedy policy"),
+        (row[0], "pi_u", "(e) policy pi_U (known model)"),
+        (row[1], "pi_q", "(f) policy pi_Q (model-free)"),
+        (row[2], "pi_sarsa", "(g) SARSA's greedy policy"),
     ):
         axes.imshow(
             np.array(result[key]),
@@ -282,16 +297,13 @@ def maps_figure(result: Mapping[str, Any], path: str | Path, seed: int | None = 
             vmax=len(names) - 0.5,
             interpolation="nearest",
         )
-        plane(axes, title)
-    panels[1, 3].set_axis_off()
-    panels[1, 3].legend(
+        _state_plane(axes, extent, title)
+    row[3].set_axis_off()
+    row[3].legend(
         handles=[Patch(color=ACTION_COLOURS.get(n, "grey"), label=n) for n in names],
         loc="center",
         title="action",
     )
-    suffix = "" if seed is None else f" (run seed {seed})"
-    figure.suptitle(f"Mountain car: AIPoL and SARSA over the state plane{suffix}")
-    return _save(figure, path)
 
 
 def format_number(value: Any, digits: int = 3) -> str:

@@ -88,10 +88,34 @@ def _claims_table(claims) -> list[str]:
 
 def report_html(content: ReportContent) -> str:
     """The page of ``content``, as text."""
-    e = html.escape
     paper, beyond = split_claims(content.claims)
+    parts = _summary(content, paper)
+    if beyond:
+        parts.append('<h2 id="beyond">Beyond the paper</h2>')
+        parts.append('<p class="note">This package\'s own claims (its defaults, its controls), '
+                     "which the paper does not make.</p>")
+        parts += _claims_table(beyond)
+    parts += _figures(content) + _videos(content) + _runs(content)
+    for title, key, lines, code in (("Failed runs", "failed", content.failed, True),
+                                    ("Warnings", "warnings", content.warnings, False)):
+        if lines:
+            parts.append(f'<h2 id="{key}">{title}</h2><ul>')
+            parts += [f"<li><code>{html.escape(line)}</code></li>" if code
+                      else f"<li>{html.escape(line)}</li>" for line in lines]
+            parts.append("</ul>")
+    parts.append(
+        "<footer>Written by <code>aipol-mj reproduce</code>; the same content as "
+        '<a href="results.md">results.md</a>. Data: the CSV tables beside this page and '
+        "<code>results.sqlite</code>.</footer></main></body></html>"
+    )
+    return "\n".join(parts) + "\n"
+
+
+def _summary(content: ReportContent, paper) -> list[str]:
+    """The head of the page: its title, facts, verdict counts, note and the paper's claims."""
+    e = html.escape
     counts = {v: sum(c.verdict == v for c in paper) for v in VERDICTS}
-    parts = [
+    return [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
@@ -112,45 +136,53 @@ def report_html(content: ReportContent) -> str:
         f'<p class="note">{e(content.note)}</p>',
         '<h2 id="claims">The paper\'s claims</h2>',
         *_claims_table(paper),
-    ]
-    parts.append(
         '<dl class="legend">'
         + "".join(
             f"<dt>{_badge(v)}</dt><dd>{e(meaning)}</dd>" for v, meaning in VERDICT_MEANINGS.items()
         )
-        + "</dl>"
-    )
-    if beyond:
-        parts.append('<h2 id="beyond">Beyond the paper</h2>')
-        parts.append('<p class="note">This package\'s own claims (its defaults, its controls), '
-                     "which the paper does not make.</p>")
-        parts += _claims_table(beyond)
-    if content.figures:
-        parts.append('<h2 id="figures">Figures</h2>')
-        for name, caption in content.figures:
-            parts.append(
-                f'<figure><img src="{e(name)}" alt="{e(Path(name).stem)}" loading="lazy">'
-                f"<figcaption>{e(caption)}</figcaption></figure>"
-            )
-    if content.videos:
-        parts.append('<h2 id="videos">Videos</h2><div class="videos">')
-        for video in content.videos:
-            webm = Path(video).with_suffix(".webm").as_posix()
-            player = (  # H.264 first; the WebM (VP9) for browsers without that codec
-                '<video controls loop muted preload="metadata">'
-                f'<source src="{e(video)}" type="video/mp4">'
-                f'<source src="{e(webm)}" type="video/webm">'
-                if webm in content.webm
-                else f'<video controls loop muted preload="metadata" src="{e(video)}">'
-            )
-            parts.append(
-                f"<figure>{player}"
-                f'<a href="{e(video)}">{e(video)}</a></video>'
-                f"<figcaption>{e(Path(video).stem)}: one episode of a model-based AIPoL agent "
-                "(<code>" + e(video) + "</code>)</figcaption></figure>"
-            )
-        parts.append("</div>")
-    parts += [
+        + "</dl>",
+    ]
+
+
+def _figures(content: ReportContent) -> list[str]:
+    e = html.escape
+    if not content.figures:
+        return []
+    return ['<h2 id="figures">Figures</h2>'] + [
+        f'<figure><img src="{e(name)}" alt="{e(Path(name).stem)}" loading="lazy">'
+        f"<figcaption>{e(caption)}</figcaption></figure>"
+        for name, caption in content.figures
+    ]
+
+
+def _videos(content: ReportContent) -> list[str]:
+    e = html.escape
+    if not content.videos:
+        return []
+    parts = ['<h2 id="videos">Videos</h2><div class="videos">']
+    for video in content.videos:
+        webm = Path(video).with_suffix(".webm").as_posix()
+        player = (  # H.264 first; the WebM (VP9) for browsers without that codec
+            '<video controls loop muted preload="metadata">'
+            f'<source src="{e(video)}" type="video/mp4">'
+            f'<source src="{e(webm)}" type="video/webm">'
+            if webm in content.webm
+            else f'<video controls loop muted preload="metadata" src="{e(video)}">'
+        )
+        parts.append(
+            f"<figure>{player}"
+            f'<a href="{e(video)}">{e(video)}</a></video>'
+            f"<figcaption>{e(Path(video).stem)}: one episode of a model-based AIPoL agent "
+            "(<code>" + e(video) + "</code>)</figcaption></figure>"
+        )
+    parts.append("</div>")
+    return parts
+
+
+def _runs(content: ReportContent) -> list[str]:
+    """The runs and timings table, then the timing lines."""
+    e = html.escape
+    parts = [
         '<h2 id="runs">Runs and timings</h2>',
         "<table><thead><tr><th>experiment</th><th>runs finished</th><th>runs failed</th>"
         "<th>mean wall time per run</th><th>mean CPU time per run</th></tr></thead><tbody>",
@@ -162,17 +194,4 @@ def report_html(content: ReportContent) -> str:
         )
     parts.append("</tbody></table>")
     parts.append("<ul>" + "".join(f"<li>{e(line)}</li>" for line in content.timings) + "</ul>")
-    if content.failed:
-        parts.append('<h2 id="failed">Failed runs</h2><ul>')
-        parts += [f"<li><code>{e(line)}</code></li>" for line in content.failed]
-        parts.append("</ul>")
-    if content.warnings:
-        parts.append('<h2 id="warnings">Warnings</h2><ul>')
-        parts += [f"<li>{e(line)}</li>" for line in content.warnings]
-        parts.append("</ul>")
-    parts.append(
-        "<footer>Written by <code>aipol-mj reproduce</code>; the same content as "
-        '<a href="results.md">results.md</a>. Data: the CSV tables beside this page and '
-        "<code>results.sqlite</code>.</footer></main></body></html>"
-    )
-    return "\n".join(parts) + "\n"
+    return parts

@@ -239,38 +239,9 @@ def report_content(
         ("backend", backend),
         ("machine", f"{os.cpu_count()} cores, {platform.machine()}"),
     ]
-    runs = []
-    for experiment in built:
-        measured = [r.duration_s for r in finished[experiment.name]]
-        cpus = [r.result.get("cpu_s") for r in finished[experiment.name]]
-        mean = f"{sum(measured) / len(measured):.1f} s" if measured else "-"
-        cpu = (
-            f"{sum(cpus) / len(cpus):.1f} s" if cpus and all(c is not None for c in cpus)
-            else "-"
-        )
-        runs.append((
-            experiment.name, f"{len(measured)}/{len(experiment)}",
-            len(stored[experiment.name]) - len(measured), mean, cpu,
-        ))
     timings, ratio, cores = _timing_lines(report, stored, workers)
     if quick and any(finished.values()):
-        estimates = estimate_paper_seconds(finished, built, cores, ratio or 1.0)
-        total = sum(estimates.values()) / 60
-        parts = ", ".join(f"{name} {seconds / 60:,.0f} min" for name, seconds in estimates.items())
-        timed = all(
-            r.result.get("cpu_s") is not None for group in finished.values() for r in group
-        )
-        basis = (
-            "each run's own CPU time" if timed
-            else f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}, the runs "
-            "having been stored without their own CPU time: a rough figure where the machine's "
-            "load varied during the sweep" if ratio is not None
-            else "each run's wall time (no CPU time was measured)"
-        )
-        timings.append(
-            f"Estimated paper scale on {cores} dedicated cores: {total:,.0f} min ({parts}); "
-            f"from the CPU time per run measured here ({basis})."
-        )
+        timings.append(_paper_scale_line(finished, built, cores, ratio))
     return ReportContent(
         title="AIPoL (Sebag et al., ECML-PKDD 2016): the paper's claims and this reproduction",
         facts=facts,
@@ -288,12 +259,53 @@ def report_content(
             webm.relative_to(report.out).as_posix() for path in report.videos
             if (webm := path.with_suffix(".webm")).is_file() and webm.stat().st_size > 0
         ],
-        runs=runs,
+        runs=_run_rows(built, stored, finished),
         timings=timings,
         failed=[
             f"{r.experiment} seed {r.seed}: {last_line(r.error)}" for r in failed[:20]
         ],
         warnings=list(report.warnings),
+    )
+
+
+def _run_rows(built: Sequence[Experiment], stored: dict[str, list[RunRecord]],
+              finished: dict[str, list[RunRecord]]) -> list[tuple[str, str, int, str, str]]:
+    """Per experiment: finished/total, failed, mean wall and CPU time per run."""
+    runs = []
+    for experiment in built:
+        measured = [r.duration_s for r in finished[experiment.name]]
+        cpus = [r.result.get("cpu_s") for r in finished[experiment.name]]
+        mean = f"{sum(measured) / len(measured):.1f} s" if measured else "-"
+        cpu = (
+            f"{sum(cpus) / len(cpus):.1f} s" if cpus and all(c is not None for c in cpus)
+            else "-"
+        )
+        runs.append((
+            experiment.name, f"{len(measured)}/{len(experiment)}",
+            len(stored[experiment.name]) - len(measured), mean, cpu,
+        ))
+    return runs
+
+
+def _paper_scale_line(finished: dict[str, list[RunRecord]], built: Sequence[Experiment],
+                      cores: int, ratio: float | None) -> str:
+    """The estimate of the paper-scale run's time, from a quick run's measured runs."""
+    estimates = estimate_paper_seconds(finished, built, cores, ratio or 1.0)
+    total = sum(estimates.values()) / 60
+    parts = ", ".join(f"{name} {seconds / 60:,.0f} min" for name, seconds in estimates.items())
+    timed = all(
+        r.result.get("cpu_s") is not None for group in finished.values() for r in group
+    )
+    basis = (
+        "each run's own CPU time" if timed
+        else f"each run's wall time times the sweep's CPU/wall ratio {ratio:.2f}, the runs "
+        "having been stored without their own CPU time: a rough figure where the machine's "
+        "load varied during the sweep" if ratio is not None
+        else "each run's wall time (no CPU time was measured)"
+    )
+    return (
+        f"Estimated paper scale on {cores} dedicated cores: {total:,.0f} min ({parts}); "
+        f"from the CPU time per run measured here ({basis})."
     )
 
 

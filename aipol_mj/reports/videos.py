@@ -10,6 +10,7 @@ when the bundled ffmpeg has the encoder, for browsers without H.264.
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import math
 import os
@@ -34,7 +35,6 @@ _WEBM_ENCODER = "libvpx-vp9"
 
 def video_key(domain: str, seed: int, seconds: float) -> dict[str, Any]:
     """What determines the video of ``domain``: equal keys give the same frames."""
-    import dm_control
     import mujoco
 
     env = suite.load(domain, VIDEO_DOMAINS[domain], task_kwargs={"random": seed})
@@ -50,7 +50,7 @@ def video_key(domain: str, seed: int, seconds: float) -> dict[str, Any]:
         "fps": control_fps / every,
         "aipol_mj": __version__,
         "mujoco": mujoco.__version__,
-        "dm_control": getattr(dm_control, "__version__", None),
+        "dm_control": importlib.metadata.version("dm_control"),
     }
 
 

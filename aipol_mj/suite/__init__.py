@@ -108,16 +108,7 @@ def load(
     tasks = _REFERENCE[domain_name] if domain_name in _REFERENCE else _DOMAINS[domain_name].SUITE
     common.validate_choice(f"task of domain {domain_name!r}", task_name, tuple(sorted(tasks)))
     factory = tasks[task_name]
-    if task_kwargs is not None and not isinstance(task_kwargs, Mapping):
-        raise ValueError(f"task_kwargs must be a dict, got {task_kwargs!r}.")
-    task_kwargs = dict(task_kwargs or {})
-    accepted = set(inspect.signature(factory).parameters) - {"environment_kwargs"}
-    unknown = sorted(map(repr, set(task_kwargs) - accepted - {"environment_kwargs"}))
-    if unknown:
-        raise ValueError(
-            f"Unknown task_kwargs {', '.join(unknown)} for {domain_name}/{task_name}; "
-            f"valid: {', '.join(map(repr, sorted(accepted)))}."
-        )
+    task_kwargs = _checked_task_kwargs(factory, task_kwargs, f"{domain_name}/{task_name}")
     if domain_name in _REFERENCE:
         return _load_reference(domain_name, factory, task_kwargs, environment_kwargs,
                                visualize_reward)
@@ -126,6 +117,21 @@ def load(
     env = factory(**task_kwargs)
     env.task.visualize_reward = visualize_reward
     return env
+
+
+def _checked_task_kwargs(factory, task_kwargs: Mapping | None, name: str) -> dict:
+    """A copy of ``task_kwargs``, every key one that the task ``factory`` takes."""
+    if task_kwargs is not None and not isinstance(task_kwargs, Mapping):
+        raise ValueError(f"task_kwargs must be a dict, got {task_kwargs!r}.")
+    task_kwargs = dict(task_kwargs or {})
+    accepted = set(inspect.signature(factory).parameters) - {"environment_kwargs"}
+    unknown = sorted(map(repr, set(task_kwargs) - accepted - {"environment_kwargs"}))
+    if unknown:
+        raise ValueError(
+            f"Unknown task_kwargs {', '.join(unknown)} for {name}; "
+            f"valid: {', '.join(map(repr, sorted(accepted)))}."
+        )
+    return task_kwargs
 
 
 def _load_reference(domain_name, factory, task_kwargs, environment_kwargs, visualize_reward):

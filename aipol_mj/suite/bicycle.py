@@ -167,13 +167,16 @@ class BicycleObservation(common.SensorObservation):
 class Physics(common.ReplayablePhysics):
     """Physics of the bicycle, with its lean and steer state as features."""
 
+    #: The sensors' reading as lean and steer, built on first use (per model).
+    _observation_map: BicycleObservation | None = None
+
     def after_reset(self) -> None:
         # dm_control's forward here disables actuation, which leaves the actuators' velocities
         # at zero: the first step would then see the drive's wheel at rest and kick it.
         self.forward()
 
     def _observation(self) -> np.ndarray:
-        if getattr(self, "_observation_map", None) is None:
+        if self._observation_map is None:
             self._observation_map = BicycleObservation(self.model.ptr)
         return self._observation_map.flat(self.data.sensordata)
 

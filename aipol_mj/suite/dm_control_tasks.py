@@ -318,6 +318,42 @@ def _keyed_signs(signs, layout) -> np.ndarray:
     return flat
 
 
+def _checked_actions(actions, spec) -> np.ndarray:
+    """The action rows (read-only): a named set (`default_actions`) or rows of the spec,
+    inside its range."""
+    if actions is None or isinstance(actions, str):
+        actions = default_actions(spec, actions or "auto")
+    else:
+        actions = _action_rows(actions, spec)
+    if np.any(actions < spec.minimum) or np.any(actions > spec.maximum):
+        raise ValueError(
+            f"actions must lie in the action spec's range [{spec.minimum}, {spec.maximum}]."
+        )
+    actions.setflags(write=False)
+    return actions
+
+
+def _feature_columns(features, layout) -> np.ndarray:
+    """The flat observation indices of the ``features`` keys, in the layout's order."""
+    if isinstance(features, str) or not features:
+        raise ValueError(f"features must be a non-empty sequence of observation keys, "
+                         f"got {features!r}.")
+    _check_keys("features", features, layout)
+    parts = _slices(layout)
+    return np.concatenate(
+        [np.arange(parts[k].start, parts[k].stop) for k, _ in layout if k in features]
+    )
+
+
+def _flat_bounds(bounds, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the flat observation, checked: ``size`` entries each, high > low."""
+    low, high = (np.asarray(b, dtype=float) for b in bounds)
+    if low.shape != (size,) or high.shape != (size,) or not np.all(high > low):
+        raise ValueError(f"bounds must be (low, high) of {size} entries with high > low, "
+                         "or a mapping of observation key -> (low, high).")
+    return low, high
+
+
 class AIPoLTask(base.Task):
     """A dm_control task, unchanged, with a discrete action set and a ``'target'`` start.
 
@@ -381,44 +417,20 @@ class AIPoLTask(base.Task):
         self.target = target
         self.start = validate_choice("start", start, self.STARTS)
         self.name = name
-        spec = task.action_spec(physics)
-        if actions is None or isinstance(actions, str):
-            actions = default_actions(spec, actions or "auto")
-        else:
-            actions = _action_rows(actions, spec)
-        if np.any(actions < spec.minimum) or np.any(actions > spec.maximum):
-            raise ValueError(
-                f"actions must lie in the action spec's range [{spec.minimum}, {spec.maximum}]."
-            )
-        actions.setflags(write=False)
-        self._actions = actions
+        self._actions = _checked_actions(actions, task.action_spec(physics))
         self.layout = observation_layout(task, physics)
-        size = sum(n for _, n in self.layout)
         if symmetry is not None and symmetries is not None:
             raise ValueError("Give symmetry (one) or symmetries (any number), not both.")
         declared = [symmetry] if symmetry is not None else list(symmetries or ())
         self._symmetries = tuple(_keyed_signs(signs, self.layout) for signs in declared)
         self._symmetry = self._symmetries[0] if self._symmetries else None
-        self._columns = None
-        if features is not None:
-            if isinstance(features, str) or not features:
-                raise ValueError(f"features must be a non-empty sequence of observation keys, "
-                                 f"got {features!r}.")
-            _check_keys("features", features, self.layout)
-            parts = _slices(self.layout)
-            self._columns = np.concatenate(
-                [np.arange(parts[k].start, parts[k].stop) for k, _ in self.layout if k in features]
-            )
+        self._columns = None if features is None else _feature_columns(features, self.layout)
         self.estimated_bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._bounds = None
         if isinstance(bounds, str) or isinstance(bounds, Mapping):
             self._bounds = self._keyed_bounds(bounds, physics, int(n_sub_steps))
         elif bounds is not None:
-            low, high = (np.asarray(b, dtype=float) for b in bounds)
-            if low.shape != (size,) or high.shape != (size,) or not np.all(high > low):
-                raise ValueError(f"bounds must be (low, high) of {size} entries with high > low, "
-                                 "or a mapping of observation key -> (low, high).")
-            self._bounds = (low, high)
+            self._bounds = _flat_bounds(bounds, sum(n for _, n in self.layout))
 
     def _keyed_bounds(self, bounds, physics, n_sub_steps: int):
         """Flat (low, high) from bounds by key, the keys not given estimated."""
@@ -480,6 +492,9 @@ class AIPoLTask(base.Task):
         Only ``target`` is required; ``bounds`` default to estimates from random rollouts
         (``env.task.estimated_bounds``). The other arguments are `AIPoLTask`'s.
         """
+        if not isinstance(env, control.Environment):
+            raise ValueError(f"from_env takes dm_control's control.Environment (e.g. "
+                             f"dm_control.suite.load's), got {type(env).__name__}.")
         if isinstance(env.task, AIPoLTask):
             raise ValueError("This env's task is already an AIPoLTask (AIPoL-ready).")
         physics = env.physics
@@ -496,8 +511,7 @@ class AIPoLTask(base.Task):
                    n_sub_steps=n_sub_steps)
         ready = control.Environment(
             physics, task, n_sub_steps=n_sub_steps,
-            flat_observation=getattr(env, "_flat_observation", False),
-            legacy_step=getattr(physics, "legacy_step", True),
+            flat_observation=env._flat_observation, legacy_step=physics.legacy_step,
         )
         # dm_control keeps the limit in steps only; copied as is, never rounded through time.
         ready._step_limit = env._step_limit
@@ -629,11 +643,40 @@ def estimate_bounds(
     low, high = rows.min(axis=0), rows.max(axis=0)
     margin = np.where(high - low > 1e-6, 0.1 * (high - low), 0.5)
     low, high = low - margin, high + margin
-    for signs in getattr(task, "_symmetries", ()):
+    for signs in task.observation_symmetries():
         widest = np.maximum(np.abs(low), np.abs(high))
         low = np.where(signs < 0, -widest, low)
         high = np.where(signs < 0, widest, high)
     return low, high
+
+
+def _factory_kwargs(factory, task_kwargs: dict, name: str) -> float | None:
+    """Checks ``task_kwargs`` against dm_control's task ``factory`` (``random`` validated in
+    place) and takes out its ``time_limit``: the one given, else the factory's default."""
+    accepted = set(inspect.signature(factory).parameters) - {"environment_kwargs"}
+    unknown = sorted(set(task_kwargs) - accepted)
+    if unknown:
+        valid = sorted(accepted | {"start", "actions"})
+        raise ValueError(f"Unknown task_kwargs {unknown} for {name}; valid: {valid}.")
+    own_limit = inspect.signature(factory).parameters.get("time_limit")
+    time_limit = task_kwargs.pop("time_limit", None if own_limit is None else own_limit.default)
+    if "random" in task_kwargs:
+        task_kwargs["random"] = common.validate_random(task_kwargs["random"])
+    return time_limit
+
+
+def _ready_parts(recipe: Recipe | None, ready: Mapping[str, object]) -> dict[str, object]:
+    """`AIPoLTask`'s target, bounds, symmetries and features: the recipe's, ``ready`` over
+    them (its None values left out), bounds estimated where neither gives them."""
+    parts = {} if recipe is None else dict(
+        target=recipe.target, bounds=recipe.bounds, features=recipe.features,
+        symmetries=None if recipe.symmetry is None else [recipe.symmetry],
+    )
+    if recipe is not None and recipe.symmetries is not None:
+        parts["symmetries"] = recipe.symmetries
+    parts.update({name: value for name, value in ready.items() if value is not None})
+    parts.setdefault("bounds", "estimate")
+    return parts
 
 
 def _stock_tasks() -> tuple[str, ...]:
@@ -670,17 +713,7 @@ def load(
     start = task_kwargs.pop("start", "default")
     actions = task_kwargs.pop("actions", None)
     factory = importlib.import_module(f"dm_control.suite.{domain}").SUITE[task_name]
-    accepted = set(inspect.signature(factory).parameters) - {"environment_kwargs"}
-    unknown = sorted(set(task_kwargs) - accepted)
-    if unknown:
-        valid = sorted(accepted | {"start", "actions"})
-        raise ValueError(
-            f"Unknown task_kwargs {unknown} for {domain_name}/{task_name}; valid: {valid}."
-        )
-    own_limit = inspect.signature(factory).parameters.get("time_limit")
-    time_limit = task_kwargs.pop("time_limit", None if own_limit is None else own_limit.default)
-    if "random" in task_kwargs:
-        task_kwargs["random"] = common.validate_random(task_kwargs["random"])
+    time_limit = _factory_kwargs(factory, task_kwargs, f"{domain_name}/{task_name}")
     environment_kwargs = common.check_environment_kwargs(environment_kwargs)
     original = factory(**task_kwargs, environment_kwargs=environment_kwargs)
     if key not in RECIPES and ready.get("target") is None:
@@ -697,20 +730,12 @@ def load(
     if time_limit is None:  # a factory without the argument: the env's own limit
         time_limit = original._step_limit * original.control_timestep()
     recipe = RECIPES.get(key)
-    parts = {} if recipe is None else dict(
-        target=recipe.target, bounds=recipe.bounds, features=recipe.features,
-        symmetries=None if recipe.symmetry is None else [recipe.symmetry],
-    )
-    if recipe is not None and recipe.symmetries is not None:
-        parts["symmetries"] = recipe.symmetries
-    parts.update({name: value for name, value in ready.items() if value is not None})
-    parts.setdefault("bounds", "estimate")
     if actions is None and recipe is not None:
         actions = recipe.actions
     n_sub_steps = int(round(original.control_timestep() / original.physics.timestep()))
     task = AIPoLTask(
         original.task, original.physics, actions=actions, start=start,
-        name=(domain_name, task_name), n_sub_steps=n_sub_steps, **parts,
+        name=(domain_name, task_name), n_sub_steps=n_sub_steps, **_ready_parts(recipe, ready),
     )
     return common.make_environment(
         original.physics, task, time_limit, original.control_timestep(), environment_kwargs

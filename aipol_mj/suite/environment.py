@@ -10,16 +10,47 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
+from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
 
 INTEGRATION_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+@runtime_checkable
+class _Unwrappable(Protocol):
+    """A gymnasium env or wrapper: ``unwrapped`` is the env at the bottom."""
+
+    @property
+    def unwrapped(self) -> Any: ...
+
+
+@runtime_checkable
+class _HoldsDmEnv(Protocol):
+    """This package's gymnasium env (``aipol_mj.gym.SuiteEnv``): the dm_env env it runs."""
+
+    dm_env: Any
+
+
+@runtime_checkable
+class _StepLimited(Protocol):
+    """An env with an episode limit in control steps: dm_control's Environment, the
+    reference bicycle's (inf: no limit)."""
+
+    _step_limit: float
+
+
+@runtime_checkable
+class OwnIntegrationState(Protocol):
+    """A simulator of another kind than MuJoCo (``aipol_mj.reference``): its own state."""
+
+    def integration_state(self) -> np.ndarray: ...
 
 
 def dm_environment(env) -> control.Environment:
@@ -30,10 +61,10 @@ def dm_environment(env) -> control.Environment:
     (``gymnasium.make``'s ``TimeLimit``...: ``env.unwrapped``). A ValueError if its MuJoCo
     physics was freed (the gymnasium env closed): nothing can be read from it any more.
     """
-    inner = getattr(env, "unwrapped", env)
-    inner = getattr(inner, "dm_env", inner)
-    physics = getattr(inner, "physics", None)
-    if callable(getattr(physics, "free", None)):
+    inner = env.unwrapped if isinstance(env, _Unwrappable) else env
+    inner = inner.dm_env if isinstance(inner, _HoldsDmEnv) else inner
+    if isinstance(inner, control.Environment) and isinstance(inner.physics, dm_mujoco.Physics):
+        physics = inner.physics
         try:
             physics.data  # noqa: B018  (dm_control's free() deletes it)
         except AttributeError:
@@ -114,14 +145,20 @@ def flat_observation(env: control.Environment) -> np.ndarray:
 def has_mjcf(env) -> bool:
     """Whether ``env``'s physics is a MuJoCo model (to render, to copy); the reference
     bicycle's is its equations."""
-    return hasattr(getattr(env, "physics", None), "model")
+    return isinstance(env, control.Environment)
 
 
 def episode_steps(env) -> int | None:
     """The control steps of ``env``'s episode (its time limit), or None without a limit.
     dm_control's Environment and the reference bicycle both keep it as ``_step_limit``."""
-    steps = float(getattr(env, "_step_limit", math.inf))
+    steps = step_limit(env)
     return int(steps) if math.isfinite(steps) else None
+
+
+def step_limit(env) -> float:
+    """The episode limit of ``env`` in control steps, as the env keeps it (a float, maybe
+    not whole; inf: no limit)."""
+    return float(env._step_limit) if isinstance(env, _StepLimited) else math.inf
 
 
 def task_facts(env) -> dict[str, Any]:
@@ -147,9 +184,8 @@ def integration_state(physics) -> np.ndarray:
     time, the solver's warm start and the controls, which this state holds too. A simulator
     of another kind (``aipol_mj.reference``) gives its own ``physics.integration_state()``.
     """
-    own = getattr(physics, "integration_state", None)
-    if callable(own):
-        return own()
+    if isinstance(physics, OwnIntegrationState):
+        return physics.integration_state()
     model, data = physics.model.ptr, physics.data.ptr
     state = np.empty(mujoco.mj_stateSize(model, INTEGRATION_STATE))
     mujoco.mj_getState(model, data, state, INTEGRATION_STATE)
@@ -163,8 +199,8 @@ def n_sub_steps(env: control.Environment) -> int:
 
 def seed_task(env: control.Environment, seed: int) -> None:
     """Reseeds the task's generator (starts, task noise) so that ``seed`` decides them."""
-    random = getattr(env.task, "random", None)
-    if random is not None and hasattr(random, "seed"):
+    random = protocol.task_random(env.task)
+    if isinstance(random, np.random.RandomState):
         random.seed(int(seed) % 2**32)
 
 

@@ -68,9 +68,18 @@ SUCCESS_MEASURES = {
 }
 
 
+_ABSENT = object()
+
+
+def _member(task: Any, name: str, default: Any = None) -> Any:
+    """The task's member ``name``, or ``default`` where it has none: the one place a task's
+    optional members (`OPTIONAL`, `SUCCESS_MEASURES`, `TASK_ARGUMENTS`) are probed."""
+    return getattr(task, name, default)
+
+
 def missing_members(task: Any, members: Iterable[str] = REQUIRED) -> list[str]:
     """The ``members`` of the protocol that ``task`` lacks."""
-    return [name for name in members if getattr(task, name, None) is None]
+    return [name for name in members if _member(task, name) is None]
 
 
 def pointer(task: Any) -> str:
@@ -85,23 +94,23 @@ def check_task(task: Any, members: Iterable[str] = REQUIRED) -> None:
     if missing:
         raise ValueError(f"{pointer(task)}. It lacks {', '.join(map(repr, missing))}.")
     noise = noise_dim(task)
-    if noise and not callable(getattr(task, "sample_noise", None)):
+    if noise and not callable(_member(task, "sample_noise")):
         raise ValueError(f"{pointer(task)}. It has noise_dim {noise} but no 'sample_noise'.")
 
 
 def _optional(task: Any, name: str):
-    member = getattr(task, name, None)
+    member = _member(task, name)
     return member() if callable(member) else None
 
 
 def noise_dim(task: Any) -> int:
     """Width of the task's explicit per-step noise (0: none)."""
-    return int(getattr(task, "noise_dim", 0) or 0)
+    return int(_member(task, "noise_dim", 0) or 0)
 
 
 def goal_reached(task: Any, observations: np.ndarray) -> np.ndarray:
     """Whether each flat observation (..., obs_dim) ends the episode in success."""
-    own = getattr(task, "goal_reached", None)
+    own = _member(task, "goal_reached")
     if own is None:
         return np.zeros(np.shape(observations)[:-1], dtype=bool)
     return np.asarray(own(observations), dtype=bool)
@@ -141,32 +150,32 @@ def angle_columns(task: Any) -> np.ndarray:
 
 def action_names(task: Any) -> tuple[str, ...] | None:
     """The names of the task's actions, one per row of ``actions``, or None."""
-    names = tuple(getattr(task, "ACTION_NAMES", None) or ())
+    names = tuple(_member(task, "ACTION_NAMES") or ())
     return names if names and len(names) == len(task.actions) else None
 
 
 def sensor_observation(task: Any, physics: Any):
     """The task's own observation map of ``physics`` (``sensor_observation``), or None."""
-    own = getattr(task, "sensor_observation", None)
+    own = _member(task, "sensor_observation")
     return None if own is None else own(physics)
 
 
 def flat_observation(task: Any, physics: Any) -> np.ndarray | None:
     """The task's own flat observation of ``physics`` (``flat_observation``), or None."""
-    own = getattr(task, "flat_observation", None)
+    own = _member(task, "flat_observation")
     return None if own is None else np.array(own(physics), dtype=float)
 
 
 def has_goal(task: Any) -> bool:
     """Whether the task declares a goal of its own (a ``goal_reached`` other than never)."""
-    own = getattr(type(task), "goal_reached", None)
-    return own is not None and not getattr(own, "never", False)
+    own = _member(type(task), "goal_reached")
+    return own is not None and not _member(own, "never", False)
 
 
 def failed(task: Any, observations: np.ndarray) -> np.ndarray:
     """Whether each flat observation (..., obs_dim) ends the episode in failure (never for a
     task without ``failed``)."""
-    own = getattr(task, "failed", None)
+    own = _member(task, "failed")
     if own is None:
         return np.zeros(np.shape(observations)[:-1], dtype=bool)
     return np.asarray(own(observations), dtype=bool)
@@ -174,7 +183,7 @@ def failed(task: Any, observations: np.ndarray) -> np.ndarray:
 
 def has_up_state(task: Any) -> bool:
     """Whether the task has an up-state and its success measures (`SUCCESS_MEASURES`)."""
-    return callable(getattr(task, "up", None)) and hasattr(task, "success")
+    return callable(_member(task, "up")) and _member(task, "success", _ABSENT) is not _ABSENT
 
 
 def up(task: Any, observations: np.ndarray) -> np.ndarray:
@@ -186,16 +195,47 @@ def up(task: Any, observations: np.ndarray) -> np.ndarray:
 
 def steps_up(task: Any) -> int:
     """The task's current run of up steps (0 without an up-state)."""
-    return int(getattr(task, "steps_up", 0) or 0)
+    return int(_member(task, "steps_up", 0) or 0)
 
 
 def success(task: Any) -> bool | None:
     """Whether the task's own success happened in this episode; None for a task that
     declares no success measure."""
-    value = getattr(task, "success", None)
+    value = _member(task, "success")
     return None if value is None else bool(value)
 
 
 def up_steps(task: Any) -> int:
     """The run of up steps the task's success needs (1 by default)."""
-    return int(getattr(task, "up_steps", 1) or 1)
+    return int(_member(task, "up_steps", 1) or 1)
+
+
+#: What identifies a task beyond its class (read back into an agent file's task signature):
+#: a wrapped task's ``inner`` task, its ``name`` (domain, task), its generator ``random``.
+TASK_ARGUMENTS = {
+    "inner": "the task itself: the dm_control task an AIPoLTask wraps",
+    "name": "None: the (domain, task) names of a dm_control task made AIPoL-ready",
+    "random": "None: the generator of the task's starts and noise",
+}
+
+
+def wrapped_task(task: Any) -> Any:
+    """The task that ``task`` wraps (an `AIPoLTask`'s dm_control task), else ``task``."""
+    return _member(task, "inner", task)
+
+
+def task_names(task: Any) -> tuple[str, str] | None:
+    """(domain, task) of a dm_control task made AIPoL-ready, or None."""
+    name = _member(task, "name")
+    return name if isinstance(name, tuple) else None
+
+
+def task_random(task: Any) -> Any:
+    """The task's generator (``random``: starts and task noise), or None."""
+    return _member(task, "random")
+
+
+def task_argument(task: Any, name: str, default: Any = None) -> Any:
+    """The value the task keeps of its factory's argument ``name`` (an attribute of that
+    name, e.g. the mountain car's ``friction``), or ``default``."""
+    return _member(task, name, default)

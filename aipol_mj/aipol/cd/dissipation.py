@@ -25,6 +25,7 @@ from dm_control.rl import control
 
 from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
 from aipol_mj.aipol.cd.options import DAMPING_MODES
+from aipol_mj.suite import protocol
 
 
 class _DampedEnvironment(control.Environment):
@@ -150,7 +151,6 @@ def informative_parts(
 ) -> list[CounterDemonstration]:
     """`informative_part` of each CD, distances scaled by the task's observation bounds
     (``task.observation_bounds()``) where it declares them."""
-    bounds = getattr(env.task, "observation_bounds", None)
-    bounds = bounds() if callable(bounds) else None
+    bounds = protocol.observation_bounds(env.task)
     scale = None if bounds is None else np.asarray(bounds[1]) - np.asarray(bounds[0])
     return [informative_part(cd, scale) for cd in cds]

@@ -16,6 +16,7 @@ import numpy as np
 from dm_control.rl import control
 
 from aipol_mj.aipol.planning.options import branch_horizon
+from aipol_mj.aipol.planning.protocol import TaskModel
 from aipol_mj.aipol.value.features import StateFeatures
 from aipol_mj.model import TransitionModel
 from aipol_mj.ranking.protocol import Scorer
@@ -122,7 +123,7 @@ class ValueGreedyPolicy:
         self.hold = int(hold)
         self.tail = int(tail)
         self.n_actions = model.n_actions
-        task = getattr(model, "task", None)
+        task = model.task if isinstance(model, TaskModel) else None
         if neutral is None and task is not None:
             zero = np.flatnonzero(np.all(np.asarray(task.actions) == 0.0, axis=1))
             neutral = int(zero[0]) if zero.size else None

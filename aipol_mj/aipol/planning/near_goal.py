@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
-from aipol_mj.aipol.planning.protocol import Planner
+from aipol_mj.aipol.planning.protocol import Planner, ResettablePlanner
 
 
 def near_goal_threshold(
@@ -67,7 +67,7 @@ class NearGoalSwitch:
         near = self.is_near(observation)
         if near != self.near_acting:  # a hand-over: the planner taking over forgets its plan
             planner = self.near if near else self.far
-            if callable(getattr(planner, "reset", None)):
+            if isinstance(planner, ResettablePlanner):
                 planner.reset()
         self.near_acting = near
         return int((self.near if near else self.far)(state))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,6 +30,22 @@ class Planner(Protocol):
     """pi_U: a ``TransitionModel.get_state()`` vector -> the index of a row of the actions."""
 
     def __call__(self, state: np.ndarray) -> int: ...
+
+
+@runtime_checkable
+class ResettablePlanner(Planner, Protocol):
+    """A planner that keeps a plan between calls: ``reset`` forgets it (at a hand-over of
+    `aipol_mj.aipol.planning.near_goal`, say)."""
+
+    def reset(self) -> None: ...
+
+
+@runtime_checkable
+class TaskModel(Protocol):
+    """A transition model that names its task (`TransitionModel`, the reference bicycle's):
+    the planner reads the neutral action from its actions."""
+
+    task: Any
 
 
 @dataclasses.dataclass(frozen=True)
