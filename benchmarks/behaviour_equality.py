@@ -82,11 +82,15 @@ def compare(old_path: Path, new_path: Path) -> int:
     for name in old["recipes"]:
         a, b = old["recipes"][name], new["recipes"].get(name)
         same = b is not None and len(a) == len(b) and all(
-            x["seed"] == y["seed"] and all(x[k] == y[k] for k in keys) for x, y in zip(a, b)
+            x["seed"] == y["seed"] and all(x[k] == y[k] for k in keys)
+            for x, y in zip(a, b, strict=True)
         )
         status |= not same
         seeds = ",".join(str(r["seed"]) for r in a)
         print(f"| {name} | {seeds} | {'yes' if same else 'NO'} |")
+    for name in sorted(set(new["recipes"]) - set(old["recipes"])):
+        seeds = ",".join(str(r["seed"]) for r in new["recipes"][name])
+        print(f"| {name} | {seeds} | - (not in {old_path.name}) |")
     return status
 
 

@@ -1,7 +1,5 @@
 """``aipol-mj``: bad input exits 2 with a one-line message and no traceback, before any work."""
 
-import contextlib
-import io
 import json
 import math
 import signal
@@ -12,6 +10,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
+from _helpers import run_cli
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -27,19 +26,8 @@ def _fail(*args, **kwargs):
     raise AssertionError("the command started its work before refusing its input")
 
 
-def _run(argv):
-    """(exit status, stderr) of ``aipol-mj argv``."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = cli.main(argv)
-        except SystemExit as exit_:
-            code = exit_.code
-    return code, err.getvalue()
-
-
 def _refused(argv, *words):
-    code, err = _run(argv)
+    code, err = run_cli(argv)
     assert code == 2, err
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
@@ -266,7 +254,7 @@ def test_a_seed_overflow_of_the_last_run_is_refused_before_the_first(tmp_path):
         _refused(["evaluate", "mountain_car", "--runs", "2", "--seed", "4294967295"],
                  "4294967296", "at most 4294967294")
     with mock.patch("aipol_mj.experiments.evaluation._trial", _fake_trial):
-        assert _run(["evaluate", "mountain_car", "--runs", "2", "--seed", "4294967294"])[0] == 0
+        assert run_cli(["evaluate", "mountain_car", "--runs", "2", "--seed", "4294967294"])[0] == 0
 
 
 def test_a_full_json_device_is_refused_before_the_runs():
@@ -293,7 +281,7 @@ def test_a_billion_runs_stream_and_an_interrupt_keeps_the_finished(tmp_path):
 
     out = tmp_path / "runs.json"
     with mock.patch("aipol_mj.experiments.evaluation._trial", trial):
-        code, err = _run(["evaluate", "mountain_car", "--runs", str(10**9), "--json", str(out)])
+        code, err = run_cli(["evaluate", "mountain_car", "--runs", str(10**9), "--json", str(out)])
     assert code == 130 and "wrote the 2 finished runs" in err
     written = json.loads(out.read_text())
     assert [r["seed"] for r in written["runs"]] == [0, 1] and written["interrupted"]
@@ -312,10 +300,10 @@ def test_jobs_are_bounded_by_the_runs_and_the_cpus():
     with mock.patch("aipol_mj.experiments.evaluation._trial", _fake_trial), \
             mock.patch("aipol_mj.experiments.evaluation.local_pool", pool), \
             mock.patch("aipol_mj.experiments.evaluation.available_cpus", lambda: 4):
-        assert _run(["evaluate", "mountain_car", "--runs", "1", "--jobs", "16"])[0] == 0
+        assert run_cli(["evaluate", "mountain_car", "--runs", "1", "--jobs", "16"])[0] == 0
         assert pools == []  # one run: no process started
-        assert _run(["evaluate", "mountain_car", "--runs", "3", "--jobs", "16"])[0] == 0
-        assert _run(["evaluate", "mountain_car", "--runs", "30", "--jobs", "16"])[0] == 0
+        assert run_cli(["evaluate", "mountain_car", "--runs", "3", "--jobs", "16"])[0] == 0
+        assert run_cli(["evaluate", "mountain_car", "--runs", "30", "--jobs", "16"])[0] == 0
     assert pools == [3, 4]
 
 

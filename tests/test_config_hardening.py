@@ -1,18 +1,17 @@
 """One validation path for every config dict, read-only configs, and
 one memory estimate that covers every field that scales it, checked before any work."""
 
-import contextlib
 import copy
 import dataclasses
-import io
 import json
 import math
 import pickle
 
 import numpy as np
 import pytest
+from _helpers import run_cli
 
-from aipol_mj import cli, suite
+from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
 from aipol_mj.aipol import agent as agent_module
 from aipol_mj.aipol import memory as memory_module
@@ -21,17 +20,6 @@ from aipol_mj.baselines.sarsa import SarsaConfig
 from aipol_mj.baselines.tile_coding import TileCoder
 
 _SAMPLING = dict(planner="sampling")
-
-
-def _run(argv):
-    """(exit status, stderr) of ``aipol-mj argv``."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = cli.main(argv)
-        except SystemExit as exit_:
-            code = exit_.code
-    return code, err.getvalue()
 
 
 def _no_work(*args, **kwargs):
@@ -158,7 +146,7 @@ def test_a_field_two_rules_ignore_is_dropped_once_from_a_record():
 
 def test_the_cli_refuses_a_bad_near_goal_in_one_line(tmp_path, small_machine):
     out = tmp_path / "a.npz"
-    code, err = _run(["train", "mountain_car", "--set", 'near_goal={"tail_top": 5}',
+    code, err = run_cli(["train", "mountain_car", "--set", 'near_goal={"tail_top": 5}',
                       "--out", str(out)])
     assert code == 2 and "tail_top=5 with tail=0" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
@@ -231,7 +219,7 @@ def test_tail_top_beyond_the_continuations_is_refused_before_work(monkeypatch):
 def test_train_refuses_what_memory_cannot_hold_before_work(tmp_path, small_machine, overrides,
                                                            field):
     out = tmp_path / "agent.npz"
-    code, err = _run(["train", "mountain_car", *overrides, "--out", str(out)])
+    code, err = run_cli(["train", "mountain_car", *overrides, "--out", str(out)])
     assert code == 2, err
     assert "needs about" in err and "more than this machine's 8 GiB" in err and field in err
     assert "Traceback" not in err and not out.exists()
