@@ -30,6 +30,7 @@ from aipol_mj.experiments import bicycle_cds
 from aipol_mj.experiments.evaluation import fit_and_evaluate
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
+from aipol_mj.suite.environment import flat_observation, task_actions
 
 #: Pendulum variants: overrides of AIPoLConfig.for_domain('pendulum').
 PENDULUM: dict[str, dict] = {
@@ -49,6 +50,8 @@ _MAIN_Q = dict(model_free=True, q_horizon=2, q_tail=10, q_features="rbf", q_mirr
                q_constraints=5000)
 _ONE_RANDOM = dict(q_horizon=1, q_tail=11)  # one random action, then 11 neutral
 _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
+#: Over the default Q: a Q of action pairs, Sec. 4.3's traces with both actions in its rows.
+_PAIRS = dict(model_free=True, q_horizon=2, q_tail=10, q_sequence=True)
 
 #: The bicycle's model-based recipes below 2.75 m/s, pinned so that the variants made from them
 #: keep their meaning as the task rule changes: before the rule (Table 1's 20 CDs, the
@@ -107,7 +110,27 @@ BICYCLE: dict[str, dict] = {
     "free_quadratic_mirror": dict(_MAIN_Q, q_features="quadratic", q_mirror=True),
     "free_qh1_quadratic_mirror": dict(_MAIN_Q, q_features="quadratic", q_horizon=1,
                                       q_mirror=True),
+    # Looking further than one step, for the MuJoCo bicycle (docs/model_free.md), each from
+    # the default Q (free_defaults): a Q of action pairs (two random actions, then the
+    # planner's 10 neutral; pi_Q the first of the best pair) ...
+    "free_pairs": _PAIRS,
+    "free_pairs_transitions_400000": dict(_PAIRS, q_transitions=400_000),
+    "free_pairs_eta_3": dict(_PAIRS, eta=0.03),
+    "free_pairs_from_upright": dict(_PAIRS, q_start="target"),
+    # ... the pairs after the last 2 or 4 actions taken (the rider's servo state, which the
+    # observation leaves out) ...
+    "free_pairs_memory_2": dict(_PAIRS, q_memory=2, q_transitions=200_000),
+    "free_pairs_memory_4": dict(_PAIRS, q_memory=4, q_transitions=300_000),
+    # ... or one random action held 2 or 3 steps (an option), then 10 neutral; pi_Q decides
+    # at every step, or keeps its action as long (commit).
+    "free_hold_2": dict(model_free=True, q_hold=2, q_tail=10),
+    "free_hold_2_commit": dict(model_free=True, q_hold=2, q_tail=10, q_commit=True),
+    "free_hold_3": dict(model_free=True, q_hold=3, q_tail=10),
+    "free_hold_3_commit": dict(model_free=True, q_hold=3, q_tail=10, q_commit=True),
+    "free_memory_4": dict(model_free=True, q_memory=4, q_transitions=300_000),
 }
+#: The control of the model-free variants: the random rider (no training).
+RANDOM_RIDER = "random_rider"
 
 
 def _key(record: dict) -> tuple:
@@ -126,7 +149,23 @@ def _pendulum_run(overrides: dict, start: str, seed: int, control: bool) -> dict
     return fit_and_evaluate(env, config, seed, control_u=control)
 
 
+def _random_rider(model: str, steps: int, seed: int) -> dict:
+    """The random rider from the episode's start, on the bicycle ``model`` (as a run's
+    record: steps balanced and success)."""
+    env = bicycle_cds.bicycle_env(model, steps, seed)
+    rng = np.random.default_rng(seed)
+    n_actions = len(task_actions(env))
+    time_step, balanced = env.reset(), 0
+    while not time_step.last() and balanced < steps:
+        time_step = env.step(task_actions(env)[int(rng.integers(n_actions))])
+        balanced += 1
+    fell = bool(env.task.failed(flat_observation(env)))
+    return {"steps_balanced": balanced, "success": balanced >= steps and not fell}
+
+
 def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bool) -> dict:
+    if overrides is None:
+        return _random_rider(model, steps, seed)
     if "@" in model:  # 'mujoco@SPEED': the MuJoCo bicycle at SPEED m/s
         speed = float(model.split("@")[1])
         dt = suite.load("bicycle", "balance").control_timestep()
@@ -140,14 +179,15 @@ def _bicycle_run(overrides: dict, model: str, steps: int, seed: int, control: bo
 
 
 def screen(args: argparse.Namespace) -> None:
-    variants = PENDULUM if args.domain == "pendulum" else BICYCLE
+    variants = PENDULUM if args.domain == "pendulum" else {**BICYCLE, RANDOM_RIDER: None}
     done = {_key(r) for r in _read(args.record)}
     args.record.parent.mkdir(parents=True, exist_ok=True)
     wheres = args.starts if args.domain == "pendulum" else args.models
     steps = 0 if args.domain == "pendulum" else args.steps  # 0: the whole episode
     for name in args.variants:
         overrides = variants[name]
-        controls = [False] if overrides.get("model_free") or args.no_control else [False, True]
+        free = overrides is None or overrides.get("model_free")
+        controls = [False] if free or args.no_control else [False, True]
         if args.control_only:
             controls = [True]
         for where in wheres:
@@ -209,7 +249,7 @@ def main(argv=None) -> int:
     if args.domain == "table":
         table(args)
         return 0
-    known = PENDULUM if args.domain == "pendulum" else BICYCLE
+    known = PENDULUM if args.domain == "pendulum" else [*BICYCLE, RANDOM_RIDER]
     unknown = [v for v in args.variants if v not in known]
     if unknown:
         parser.error(f"unknown variants {unknown}; known: {', '.join(known)}")

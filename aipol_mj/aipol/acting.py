@@ -22,12 +22,11 @@ from aipol_mj.aipol.planning.near_goal import NearGoalSwitch, near_goal_region, 
 from aipol_mj.aipol.planning.registry import Planner, build_planner
 from aipol_mj.aipol.value import q as q_stage
 from aipol_mj.aipol.value import u as u_stage
-from aipol_mj.aipol.value.pseudo_q import q_rows
 from aipol_mj.model import TransitionModel, model_for
 from aipol_mj.ranking import Scorer
 from aipol_mj.suite import protocol
 from aipol_mj.suite.common import flatten_observation
-from aipol_mj.suite.environment import dm_environment, flat_observation
+from aipol_mj.suite.environment import dm_environment, flat_observation, neutral_action
 from aipol_mj.validation import validate_choice
 
 
@@ -90,9 +89,12 @@ class Acting:
         self._u_scorer = self._fitted_u_scorer
         self._pseudo_value = None
         if cfg.model_free:
-            dim = self.features_.dim + self.action_features_.shape[1]
+            sequence = q_stage.sequence_length(cfg.q)
+            width = (cfg.q.memory + sequence) * self.action_features_.shape[1]
             self._q_policy = q_stage.QGreedyPolicy(
-                q_stage.q_value(cfg.q, dim, self.q_), self.features_, self.action_features_)
+                q_stage.q_value(cfg.q, self.features_.dim + width, self.q_), self.features_,
+                self.action_features_, sequence, cfg.q.hold if cfg.q.commit else 1,
+                cfg.q.memory, neutral_action(self.actions_) if cfg.q.memory else 0)
         if self.near_goal_ is not None:
             self.near_goal_._build_policy(task)
             self._set_near_region()
@@ -203,7 +205,8 @@ class Acting:
         return np.asarray(self._u_scorer(features), dtype=float).reshape(observations.shape[:-1])
 
     def q_value(self, observations: np.ndarray) -> np.ndarray:
-        """Q(s, a) of flat observations (..., obs_dim) for every action: (..., n_actions).
+        """Q(s, a) of flat observations (..., obs_dim) for every action: (..., n_actions);
+        with ``q.sequence``, each first action's Q under its best continuation.
 
         A ValueError for another shape, or for NaN or infinite entries.
         """
@@ -215,14 +218,13 @@ class Acting:
         if observations.size == 0:
             return np.zeros(observations.shape[:-1] + (n_actions,))
         flat = observations.reshape(-1, observations.shape[-1])
-        rows = q_rows(
-            self.features_,
-            np.repeat(flat, n_actions, axis=0),
-            np.tile(np.arange(n_actions), len(flat)),
-            self.action_features_,
-        )
-        scores = self._q_policy.q(rows)
+        scores = self._q_policy.batch_scores(flat)
         return scores.reshape(observations.shape[:-1] + (n_actions,))
+
+    def begin_episode(self) -> None:
+        """Forgets what the last episode left: the action pi_Q keeps (``q.commit``)."""
+        if self.config.model_free:
+            self._q_policy.reset()
 
     def act_now(self) -> int:
         """The action index for the bound env's current state."""
@@ -269,6 +271,8 @@ class Acting:
 
     def policy(self, time_step) -> np.ndarray:
         """A dm_control policy: ``time_step`` -> action (a row of ``task.actions``)."""
+        if time_step.first():
+            self.begin_episode()
         return self.actions_[self.act(time_step.observation)]
 
     __call__ = policy

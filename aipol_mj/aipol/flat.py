@@ -1,5 +1,6 @@
-"""The old flat spelling of a config (38 names, as agent files written up to the stage
-packages hold it) and its one mapping onto the nested `AIPoLConfig`.
+"""The old flat spelling of a config (the 38 names agent files written up to the stage
+packages hold, and Q's sequence, hold, commit and memory since) and its one mapping onto the nested
+`AIPoLConfig`.
 
 ``FLAT`` maps each flat name to its path in the nested config; the constraints and defaults
 are the stage options' own (``CONSTRAINTS`` reads them, nothing is spelled twice). A flat
@@ -40,6 +41,8 @@ FLAT: dict[str, tuple[str, str]] = {
     "near_goal_steps": ("near_goal", "steps"), "q_constraints": ("q", "constraints"),
     "q_C": ("q", "ranker.C"), "q_gamma": ("q", "ranker.gamma"), "q_features": ("q", "features"),
     "eta": ("q", "eta"), "q_horizon": ("q", "horizon"), "q_tail": ("q", "tail"),
+    "q_sequence": ("q", "sequence"), "q_hold": ("q", "hold"), "q_commit": ("q", "commit"),
+    "q_memory": ("q", "memory"),
     "q_mirror": ("q", "mirror"), "q_transitions": ("q", "transitions"),
     "q_episode_length": ("q", "episode_length"), "q_start": ("q", "start"),
 }
@@ -232,11 +235,13 @@ def stages(values: dict[str, Any], near_goal: Callable[[Any, int], Any]) -> tupl
     elif values["planner_options"].get("to_region"):
         raise ValueError("planner_options to_region=True with near_goal=None: no near-goal "
                          "region to reach; set near_goal or drop to_region.")
-    least = values["q_horizon"] + values["q_tail"] + 1
+    least = (values["q_memory"] + values["q_horizon"] * values["q_hold"] + values["q_tail"]
+             + 1)
     if values["model_free"] and values["q_episode_length"] < least:
         raise ValueError(
             f"q_episode_length must be an integer >= {least} (an episode must hold one "
-            f"triplet: q_horizon + q_tail + 1 steps), got {values['q_episode_length']!r}.")
+            f"triplet: q_memory + q_horizon * q_hold + q_tail + 1 steps), got "
+            f"{values['q_episode_length']!r}.")
     problems = [problem for _, problem in ignored(values)]
     if problems:
         raise ValueError("AIPoLConfig sets what the agent would ignore: "

@@ -105,6 +105,9 @@ def run_episode(
     task, actions = env.task, agent.actions_
     seed_task(env, seed)
     time_step = env.reset()
+    begin = getattr(agent, "begin_episode", None)  # pi_Q's kept and remembered actions
+    if begin is not None:
+        begin()
     observations, decisions, successes, streaks = [flat_observation(env)], [], [], []
     limit = np.inf if max_steps is None else max_steps
     clock = time.perf_counter

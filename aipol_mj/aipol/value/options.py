@@ -87,6 +87,17 @@ class QOptions(StageOptions):
       horizon: 1: Eq. 13 compares U(s') - U(s); 2: the two-step form of Sec. 4.3.
       tail: Neutral steps each trace coasts after its ``horizon`` random actions before
         Eq. 13 reads U.
+      sequence: False: Q ranks (s, a_1), Alg. 2's pairs; True: (s, a_1, ..., a_horizon),
+        every random action of the trace, and pi_Q maximises over the action sequences and
+        acts the first of the best (deciding again at the next step).
+      hold: Steps each random action of a trace is held (an option of ``hold`` steps);
+        Eq. 13 reads U after ``horizon * hold + tail`` steps. 1: Alg. 2's traces.
+      commit: pi_Q keeps its action for ``hold`` steps before deciding again (the option
+        executed as the traces held it); False: it decides at every step.
+      memory: The actions taken in the last ``memory`` steps before s, which Q's rows also
+        hold (the actuator states the observation leaves out, as the MuJoCo bicycle's rider
+        servo); each trace draws them at random before its own actions, and pi_Q remembers
+        its own. 0: Alg. 2's rows.
       mirror: Add every constraint mirrored, state and action together.
       transitions: Random-controller transitions collected for the triplets (s, a, s').
       episode_length: Length of each random-controller episode collecting them.
@@ -101,6 +112,10 @@ class QOptions(StageOptions):
         "eta": Real(0.0, 1.0),
         "horizon": Options((1, 2), "1 or 2"),
         "tail": Integer(0),
+        "sequence": Flag(),
+        "hold": Integer(1),
+        "commit": Flag(),
+        "memory": Integer(0),
         "mirror": Flag(),
         "transitions": Integer(1),
         "episode_length": Integer(2, why="an episode must hold one triplet"),
@@ -113,6 +128,10 @@ class QOptions(StageOptions):
     eta: float = 0.10
     horizon: int = 1
     tail: int = 0
+    sequence: bool = False
+    hold: int = 1
+    commit: bool = False
+    memory: int = 0
     mirror: bool = False
     transitions: int = 3000
     episode_length: int = 100
@@ -120,9 +139,22 @@ class QOptions(StageOptions):
 
     def check(self) -> None:
         _check_gamma(self, "q")
-        if self.episode_length < self.horizon + self.tail + 1:
+        if self.sequence and self.horizon < 2:
+            raise ValueError("q.sequence=True with q.horizon=1: a sequence of one action is "
+                             "Alg. 2's pair; set q.horizon=2 or q.sequence=False.")
+        if self.commit and self.hold == 1:
+            raise ValueError("q.commit=True with q.hold=1: there is no held action to keep; "
+                             "set q.hold >= 2 or q.commit=False.")
+        least = self.period + 1
+        if self.episode_length < least:
             raise ValueError(
-                f"q_episode_length must be an integer >= {self.horizon + self.tail + 1} "
-                "(an episode must hold one triplet: q_horizon + q_tail + 1 steps), got "
+                f"q_episode_length must be an integer >= {least} (an episode must hold one "
+                f"triplet: q_memory + q_horizon * q_hold + q_tail + 1 steps), got "
                 f"{self.episode_length!r}."
             )
+
+    @property
+    def period(self) -> int:
+        """The steps of one trace: its remembered actions, its held random actions, then
+        the tail."""
+        return self.memory + self.horizon * self.hold + self.tail

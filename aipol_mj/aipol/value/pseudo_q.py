@@ -27,20 +27,25 @@ class Triplets(NamedTuple):
     """Traces (s, a, s^(h)): ``h`` = 1 gives (s, a, s'), ``h`` = 2 gives (s, a, s'')."""
 
     observations: np.ndarray  # (m, obs_dim) s
-    actions: np.ndarray  # (m,) the action index taken in s
+    actions: np.ndarray  # (m,) the action index taken in s; (m, k) a sequence of k
     next_observations: np.ndarray  # (m, obs_dim) the state h steps later (or the last one)
     next_goal: np.ndarray  # (m,) whether the episode reached its goal by then
     next_failed: np.ndarray  # (m,) whether it failed by then
 
 
 def triplets(
-    episodes: list[CounterDemonstration], horizon: int = 1, task=None, stride: int = 1
+    episodes: list[CounterDemonstration], horizon: int = 1, task=None, stride: int = 1,
+    sequence: int = 1, spacing: int = 1, memory: int = 0,
 ) -> Triplets:
     """Every (s_t, a_t, s_{t+horizon}) of the episodes, for t a multiple of ``stride``.
 
     In an episode that terminated, the states less than ``horizon`` steps before its end
     pair with the terminal state. ``task`` (its ``goal_reached``, if any, and ``failed``)
-    marks the terminal ones.
+    marks the terminal ones. With ``sequence`` k > 1 the action is the sequence
+    (a_t, a_{t+spacing}, ..., a_{t+(k-1) spacing}), (m, k); where the episode ended before
+    one of them, its last action stands in (the fall came before it mattered). With
+    ``memory`` m > 0, t runs from m, and the m actions before t come first in each row,
+    (a_{t-m}, ..., a_{t-1}, then the sequence).
     """
     observations, actions, later, goal, failed = [], [], [], [], []
     for episode in episodes:
@@ -48,10 +53,17 @@ def triplets(
         count = last if episode.terminated else last - horizon + 1
         if count <= 0:
             continue
-        now = np.arange(0, count, stride)
+        now = np.arange(memory, count, stride)
+        if not len(now):
+            continue
         ahead = np.minimum(now + horizon, last)
         observations.append(episode.observations[now])
-        actions.append(episode.actions[now])
+        if sequence == 1 and not memory:
+            actions.append(episode.actions[now])
+        else:
+            steps = np.concatenate([np.arange(-memory, 0), spacing * np.arange(sequence)])
+            steps = np.minimum(now[:, None] + steps, len(episode.actions) - 1)
+            actions.append(episode.actions[steps])
         next_obs = episode.observations[ahead]
         later.append(next_obs)
         nothing = np.zeros(len(now), dtype=bool)
@@ -197,5 +209,7 @@ def action_features(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> n
 def q_rows(
     features: StateFeatures, observations: np.ndarray, actions: np.ndarray, action_rows: np.ndarray
 ) -> np.ndarray:
-    """(m, dim + action_dim) the (state, action) feature rows of Q."""
-    return np.hstack([features(observations), action_rows[actions]])
+    """(m, dim + k * action_dim) the (state, action) feature rows of Q: ``actions`` (m,)
+    indices, or (m, k) sequences of them, each action's row side by side."""
+    actions = np.asarray(actions)
+    return np.hstack([features(observations), action_rows[actions].reshape(len(actions), -1)])

@@ -31,6 +31,21 @@ def trace_length(episode_length: int, n_transitions: int, period: int = 1) -> in
     return min(episode_length, max(n_transitions, period) + 1)
 
 
+def step_plan(steps: int, decide: int = 1, coast: int = 0, hold: int = 1,
+              lead: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(source, coasting) of the first ``steps`` steps of the random controller's periods.
+
+    A period is ``lead`` random steps, ``decide`` random actions each held ``hold`` steps,
+    then ``coast`` neutral ones. ``source[t]`` is the step whose random draw step t takes
+    (t itself, or the first step of its held option); ``coasting[t]`` marks the neutral ones.
+    """
+    t = np.arange(steps)
+    phase = t % (lead + decide * hold + coast)
+    inner = phase - lead
+    held = (inner >= 0) & (inner < decide * hold)
+    return t - np.where(held, inner % hold, 0), phase >= lead + decide * hold
+
+
 def random_trajectories(
     env: control.Environment,
     n_transitions: int,
@@ -40,6 +55,8 @@ def random_trajectories(
     model: TransitionModel | None = None,
     decide: int = 1,
     coast: int = 0,
+    hold: int = 1,
+    lead: int = 0,
 ) -> list[CounterDemonstration]:
     """Random-controller episodes from ``start`` holding at least ``n_transitions`` transitions.
 
@@ -48,21 +65,29 @@ def random_trajectories(
     which steps exactly as ``env.step`` (the task's noise drawn from its generator as well) but
     without Python in the loop; the episodes then keep observations only (``states`` None).
     With ``coast`` > 0 the controller repeats ``decide`` random actions, then ``coast``
-    neutral ones (the model-free form of a look-ahead tail).
+    neutral ones (the model-free form of a look-ahead tail); with ``hold`` > 1 each of those
+    random actions is held ``hold`` steps, and ``lead`` > 0 random single steps come first in
+    each period (`step_plan`).
     """
     actions = task_actions(env)
     rng = np.random.default_rng(seed)
     seed_task(env, int(rng.integers(2**31)))
-    period = decide + coast
+    period = lead + decide * hold + coast
     neutral = neutral_action(actions) if coast else -1
+    source, coasting = step_plan(period, decide, coast, hold, lead)
     if model is None:
         random_action = make_controller("random", actions, rng)
         episodes, collected = [], 0
         while collected < n_transitions:
-            steps = itertools.count()
+            steps, drawn = itertools.count(), [neutral]
 
-            def choose(steps=steps):
-                return neutral if next(steps) % period >= decide else random_action()
+            def choose(steps=steps, drawn=drawn):
+                phase = next(steps) % period
+                if coasting[phase]:
+                    return neutral
+                if source[phase] == phase:
+                    drawn[0] = random_action()
+                return drawn[0]
 
             length = trace_length(episode_length, n_transitions, period)
             episode = run_controller(env, start, choose, length)
@@ -76,7 +101,8 @@ def random_trajectories(
         length = trace_length(episode_length, n_transitions, period)
         count = -(-(n_transitions - collected) // (length - 1))
         episodes.extend(
-            _batched_random_episodes(env, model, start, count, length, rng, decide, neutral, period)
+            _batched_random_episodes(env, model, start, count, length, rng, neutral,
+                                     (decide, coast, hold, lead))
         )
         collected = sum(len(episode) - 1 for episode in episodes)
     return episodes
@@ -89,9 +115,8 @@ def _batched_random_episodes(
     count: int,
     length: int,
     rng: np.random.Generator,
-    decide: int = 1,
     neutral: int = -1,
-    period: int = 1,
+    plan: tuple[int, int, int, int] = (1, 0, 1, 0),
 ) -> list[CounterDemonstration]:
     task = env.task
     starts, first = [], []
@@ -101,8 +126,9 @@ def _batched_random_episodes(
             starts.append(model.get_state())
             first.append(flat_observation(env))
     taken = rng.integers(len(task_actions(env)), size=(count, length - 1))
-    if period > decide:
-        taken[:, np.arange(length - 1) % period >= decide] = neutral
+    source, coasting = step_plan(length - 1, *plan)  # plan: (decide, coast, hold, lead)
+    taken = taken[:, source]
+    taken[:, coasting] = neutral
     noisy = protocol.noise_dim(task)
     noise = np.asarray(task.sample_noise(taken.shape), dtype=float) if noisy else None
     prediction = model.predict(np.array(starts), taken, noise)
