@@ -52,6 +52,8 @@ _ONE_RANDOM = dict(q_horizon=1, q_tail=11)  # one random action, then 11 neutral
 _ORQM = dict(_MAIN_Q, **_ONE_RANDOM, q_features="quadratic", q_mirror=True)
 #: Over the default Q: a Q of action pairs, Sec. 4.3's traces with both actions in its rows.
 _PAIRS = dict(model_free=True, q_horizon=2, q_tail=10, q_sequence=True)
+#: Over the default Q: one random action held 2 steps, then 10 neutral; pi_Q holds it as long.
+_HOLD_2_COMMIT = dict(model_free=True, q_hold=2, q_tail=10, q_commit=True)
 
 #: The bicycle's model-based recipes below 2.75 m/s, pinned so that the variants made from them
 #: keep their meaning as the task rule changes: before the rule (Table 1's 20 CDs, the
@@ -124,10 +126,16 @@ BICYCLE: dict[str, dict] = {
     # ... or one random action held 2 or 3 steps (an option), then 10 neutral; pi_Q decides
     # at every step, or keeps its action as long (commit).
     "free_hold_2": dict(model_free=True, q_hold=2, q_tail=10),
-    "free_hold_2_commit": dict(model_free=True, q_hold=2, q_tail=10, q_commit=True),
+    "free_hold_2_commit": _HOLD_2_COMMIT,
     "free_hold_3": dict(model_free=True, q_hold=3, q_tail=10),
     "free_hold_3_commit": dict(model_free=True, q_hold=3, q_tail=10, q_commit=True),
     "free_memory_4": dict(model_free=True, q_memory=4, q_transitions=300_000),
+    # One change each from free_hold_2_commit (2/10; which seeds balance follows U's seed).
+    "free_hold_2_commit_ensemble_3": dict(_HOLD_2_COMMIT, u_ensemble=3),
+    "free_hold_2_commit_cds_40": dict(_HOLD_2_COMMIT, n_cds=40),
+    "free_hold_2_commit_t300000": dict(_HOLD_2_COMMIT, q_transitions=300_000),
+    "free_hold_2_commit_memory_2": dict(_HOLD_2_COMMIT, q_memory=2),
+    "free_hold_2_commit_pairs": dict(_HOLD_2_COMMIT, q_horizon=2, q_sequence=True),
 }
 #: The control of the model-free variants: the random rider (no training).
 RANDOM_RIDER = "random_rider"

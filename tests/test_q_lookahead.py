@@ -233,3 +233,11 @@ def test_the_pairs_agent_replays_with_its_seed(pairs_agent, bicycle):
     observations = np.zeros((5, 6))
     observations[:, 4] = 2.78
     assert np.allclose(twin.q_value(observations), pairs_agent.q_value(observations))
+
+
+def test_dm_control_tasks_take_their_own_starts_model_free():
+    env = suite.load("dm_control/cartpole", "balance", task_kwargs={"random": 0})
+    config = AIPoLConfig.for_domain("dm_control/cartpole", task="balance", model_free=True)
+    assert config.q.start == "default" and config.q.start in env.task.STARTS
+    # The model-based recipe is untouched.
+    assert AIPoLConfig.for_domain("dm_control/cartpole", task="balance").q is None

@@ -16,7 +16,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS, DM_CONTROL_MODEL_FREE
 from aipol_mj.params import plain
 
 __all__ = ["DEFAULTS", "DEVIATIONS", "TABLE_1", "Defaults", "TaskRule", "defaults_of",
@@ -172,7 +172,7 @@ def defaults_of(domain: str, task: str | None = None) -> Defaults:
         if key not in DM_CONTROL_DEFAULTS:
             valid = ", ".join(f"{PREFIX}{d} task={t!r}" for d, t in DM_CONTROL_DEFAULTS)
             raise ValueError(f"No defaults for {domain} task={task!r}; known: {valid}.")
-        return Defaults(package=DM_CONTROL_DEFAULTS[key])
+        return Defaults(package=DM_CONTROL_DEFAULTS[key], model_free=DM_CONTROL_MODEL_FREE)
     if domain not in DEFAULTS:
         dm_domains = dict.fromkeys(PREFIX + name for name, _ in DM_CONTROL_DEFAULTS)
         known = ", ".join(map(repr, [*DEFAULTS, *dm_domains]))

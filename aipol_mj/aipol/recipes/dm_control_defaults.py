@@ -82,6 +82,11 @@ DM_CONTROL_DEFAULTS.update({
     ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0),
 })
 
+#: Every dm_control task's model-free values over its recipe (``--model-free``): the random
+#: traces from the task's own initial states (dm_control's tasks have no 'uniform' start)
+#: (docs/model_free.md).
+DM_CONTROL_MODEL_FREE: Mapping[str, Any] = plain(dict(q_start="default"))
+
 # Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
 # change the recipe of every later config.
 DM_CONTROL_DEFAULTS.update({key: plain(values) for key, values in DM_CONTROL_DEFAULTS.items()})

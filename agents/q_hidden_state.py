@@ -1,0 +1,71 @@
+"""What pi_Q cannot see on the MuJoCo bicycle: the rider's servo state.
+
+    python agents/q_hidden_state.py [--seeds 0] [--steps 400]
+
+For each seed, the model-based agent (the bicycle's defaults: a two-step look-ahead with a
+10-step neutral tail on the exact model) rides; at each step its choice is compared with the
+first action of the best two-step sequence planned from (a) the true physics state and (b)
+the same state with the rider's slide (position and velocity) zeroed, which is what the
+observation (tilt, handlebar, their rates, speed, heading) leaves out. Agreement near chance
+(1/5) in (b) says that the observation alone does not decide the action.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+import warnings
+
+import numpy as np
+
+from aipol_mj import suite
+from aipol_mj.aipol import AIPoL
+from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.experiments.scripts import run_script
+from aipol_mj.suite.environment import neutral_action
+
+
+def agreement(seed: int, steps: int) -> tuple[float, float, int]:
+    env = suite.load("bicycle", "balance", task_kwargs={"random": seed})
+    agent = AIPoL(AIPoLConfig.for_domain("bicycle")).fit(env, seed=seed)
+    model, physics = agent._model, env.physics
+    n, neutral = len(agent.actions_), neutral_action(agent.actions_)
+    pairs = np.array(list(itertools.product(range(n), repeat=2)))
+    branches = np.concatenate([pairs, np.full((len(pairs), agent.config.planner.tail),
+                                              neutral)], axis=1)
+
+    def best(state):
+        prediction = model.predict(state, branches)
+        u = agent.pseudo_value(prediction.observations[:, -1])
+        u = np.where(prediction.terminated.any(axis=1), u.min() - 1.0, u)
+        return pairs[np.argmax(u), 0]
+
+    time_step, same, blind = env.reset(), [], []
+    while not time_step.last() and len(same) < steps:
+        action = agent.act_now()
+        same.append(best(model.get_state()) == action)
+        position = physics.named.data.qpos["rider"].copy()
+        velocity = physics.named.data.qvel["rider"].copy()
+        physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = 0.0, 0.0
+        blind.append(best(model.get_state()) == action)
+        physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = position, velocity
+        time_step = env.step(agent.actions_[action])
+    return float(np.mean(same)), float(np.mean(blind)), len(same)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--steps", type=int, default=400)
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", module="aipol_mj")
+    print(f"{'seed':>4} {'steps':>6} {'true state':>11} {'rider zeroed':>13}")
+    for seed in args.seeds:
+        same, blind, steps = agreement(seed, args.steps)
+        print(f"{seed:>4} {steps:>6} {same:>11.3f} {blind:>13.3f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_script(main))
