@@ -136,6 +136,8 @@ BICYCLE: dict[str, dict] = {
     "free_hold_2_commit_t300000": dict(_HOLD_2_COMMIT, q_transitions=300_000),
     "free_hold_2_commit_memory_2": dict(_HOLD_2_COMMIT, q_memory=2),
     "free_hold_2_commit_pairs": dict(_HOLD_2_COMMIT, q_horizon=2, q_sequence=True),
+    "free_hold_2_commit_tail_20": dict(_HOLD_2_COMMIT, q_tail=20),
+    "free_hold_2_commit_from_upright": dict(_HOLD_2_COMMIT, q_start="target"),
 }
 #: The control of the model-free variants: the random rider (no training).
 RANDOM_RIDER = "random_rider"
