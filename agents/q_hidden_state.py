@@ -1,13 +1,14 @@
 """What pi_Q cannot see on the MuJoCo bicycle: the rider's servo state.
 
-    python agents/q_hidden_state.py [--seeds 0] [--steps 400]
+    python agents/q_hidden_state.py [--seeds 0] [--steps 400] [--ride-blind 3000]
 
 For each seed, the model-based agent (the bicycle's defaults: a two-step look-ahead with a
 10-step neutral tail on the exact model) rides; at each step its choice is compared with the
 first action of the best two-step sequence planned from (a) the true physics state and (b)
 the same state with the rider's slide (position and velocity) zeroed, which is what the
 observation (tilt, handlebar, their rates, speed, heading) leaves out. Agreement near chance
-(1/5) in (b) says that the observation alone does not decide the action.
+(1/5) in (b) says that the observation alone does not decide the action. With
+``--ride-blind STEPS`` the agent then rides deciding from (b) at every step, up to STEPS.
 """
 
 from __future__ import annotations
@@ -45,25 +46,50 @@ def agreement(seed: int, steps: int) -> tuple[float, float, int]:
     while not time_step.last() and len(same) < steps:
         action = agent.act_now()
         same.append(best(model.get_state()) == action)
-        position = physics.named.data.qpos["rider"].copy()
-        velocity = physics.named.data.qvel["rider"].copy()
-        physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = 0.0, 0.0
-        blind.append(best(model.get_state()) == action)
-        physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = position, velocity
+        blind.append(best(_rider_zeroed(physics, model)) == action)
         time_step = env.step(agent.actions_[action])
     return float(np.mean(same)), float(np.mean(blind)), len(same)
+
+
+def _rider_zeroed(physics, model) -> np.ndarray:
+    """The physics state with the rider's slide at rest in the centre (physics unchanged)."""
+    position = physics.named.data.qpos["rider"].copy()
+    velocity = physics.named.data.qvel["rider"].copy()
+    physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = 0.0, 0.0
+    state = model.get_state()
+    physics.named.data.qpos["rider"], physics.named.data.qvel["rider"] = position, velocity
+    return state
+
+
+def ride_blind(seed: int, steps: int) -> int:
+    """Steps the model-based agent balances deciding from the rider-zeroed state."""
+    dt = suite.load("bicycle", "balance").control_timestep()
+    env = suite.load("bicycle", "balance", task_kwargs={"random": seed,
+                                                        "time_limit": (steps + 1) * dt})
+    agent = AIPoL(AIPoLConfig.for_domain("bicycle")).fit(env, seed=seed)
+    time_step, balanced = env.reset(), 0
+    while not time_step.last() and balanced < steps:
+        observation = time_step.observation
+        action = agent.act(observation, state=_rider_zeroed(env.physics, agent._model))
+        time_step = env.step(agent.actions_[action])
+        balanced += 1
+    return balanced
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--ride-blind", type=int, default=0, metavar="STEPS")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore", module="aipol_mj")
     print(f"{'seed':>4} {'steps':>6} {'true state':>11} {'rider zeroed':>13}")
     for seed in args.seeds:
         same, blind, steps = agreement(seed, args.steps)
         print(f"{seed:>4} {steps:>6} {same:>11.3f} {blind:>13.3f}", flush=True)
+    for seed in args.seeds if args.ride_blind else ():
+        print(f"seed {seed}: balanced {ride_blind(seed, args.ride_blind)} of "
+              f"{args.ride_blind} steps deciding from the rider-zeroed state", flush=True)
     return 0
 
 
