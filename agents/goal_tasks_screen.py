@@ -60,6 +60,8 @@ _SWING = dict(n_cds=20, cd_length=300, cd_start="target", cd_controller="neutral
               cd_mirror=True, cd_damping=0.02, cd_slide_damping=0.2, planner="sampling",
               planner_options={"segments": 12}, u_features="rbf", u_gamma=30.0, u_C=1.0)
 
+#: suite.load's own arguments (AIPoLTask's) that a variant's task_kwargs may hold.
+_READY = ("symmetries", "features", "bounds")
 #: The bases a variant is made from: a task's FIRST config, or one of these field dicts.
 BASES: dict[str, dict] = {"balance": _BALANCE, "swing": _SWING}
 
@@ -125,6 +127,20 @@ _LEVELS = (-1.0, -0.3, 0.0, 0.3, 1.0)
 _A25 = [[a, b] for a in _LEVELS for b in _LEVELS]
 add_variant("c40_a25", "nm_cds40", task_kwargs={"actions": _A25})
 add_variant("c40_la1_a25", "c40_la1", task_kwargs={"actions": _A25})
+# Each decision followed for the 2 steps its branch held the action: half the decisions.
+add_variant("la1_commit2", "balance_la1", commit=2)
+add_variant("len300_commit2", "la1_len300", commit=2)
+add_variant("l300c2_cds40", "len300_commit2", n_cds=40)
+add_variant("l300c2_len600", "len300_commit2", cd_length=600)
+# The reacher's mirror symmetries in what U reads (to_target, velocity): across the world's
+# x axis, its y axis, and both (a half turn). The arm's angles (not read by U) keep their sign.
+_REACHER_MIRRORS = [{"to_target": [1.0, -1.0], "velocity": -1.0},
+                    {"to_target": [-1.0, 1.0], "velocity": -1.0},
+                    {"to_target": -1.0}]
+add_variant("sym", "balance", task_kwargs={"symmetries": _REACHER_MIRRORS})
+add_variant("sym_hold1", "sym", hold=1)
+add_variant("sym_la1", "sym", lookahead=1, tail_top=0)
+add_variant("sym_la1_a25", "sym_la1", task_kwargs={"actions": _A25})
 # From the swing-up's sampling part.
 add_variant("swing_random", "swing", cd_controller="random")
 add_variant("swing_undamped", "swing", cd_damping=0.0, cd_slide_damping=0.0)
@@ -155,8 +171,11 @@ def run(job: dict, seed: int) -> dict:
     from aipol_mj.experiments.evaluation import constant_pseudo_value, run_episode
 
     domain, task = job["task"].split("/")
-    env = suite.load(f"dm_control/{domain}", task,
-                     task_kwargs={**job["task_kwargs"], "random": seed})
+    # The AIPoLTask arguments of suite.load (a variant's symmetries, ...) beside the factory's.
+    kwargs = dict(job["task_kwargs"])
+    ready = {name: kwargs.pop(name) for name in _READY if name in kwargs}
+    env = suite.load(f"dm_control/{domain}", task, task_kwargs={**kwargs, "random": seed},
+                     **ready)
     if job["fields"] is None:
         config = AIPoLConfig.for_domain(f"dm_control/{domain}", task=task)
     else:
@@ -222,7 +241,7 @@ def table(args: argparse.Namespace, only=None) -> None:
             continue
         if only is not None and (r["task"], r["variant"]) not in only:
             continue
-        block = "confirm" if r["seed"] >= 1000 else "screen"
+        block = r["seed"] // 1000  # the screen (0-999), each confirmation's thousand
         groups[(r["task"], r["variant"], block, r["max_steps"], r["control"])].append(r)
     print(f"{'task':<18} {'variant':<22} {'seeds':<13} {'U':<8} {'mean':>6} {'median':>6} "
           f"{'min':>6} {'>=900':>5} {'>=800':>5} {'dec ms':>6} {'cpu ms':>6} {'train s':>7}")
@@ -239,9 +258,23 @@ def table(args: argparse.Namespace, only=None) -> None:
               f"{np.median([r['train_s'] for r in rs]):7.1f}")
 
 
+def _run_key(record: dict) -> tuple:
+    return (record["task"], record["variant"], record["control"], record["seed"],
+            record["max_steps"])
+
+
 def export(args: argparse.Namespace) -> None:
-    records = sorted(stored(args.store), key=lambda r: (r["task"], r["variant"], r["control"],
-                                                        r["seed"]))
+    """The store's runs, over the lines already in the JSONL (the runs of an earlier store
+    stay, unless the store holds the same run)."""
+    merged = {}
+    if args.jsonl.exists():
+        for line in args.jsonl.read_text().splitlines():
+            if line.strip():
+                record = json.loads(line)
+                merged[_run_key(record)] = record
+    merged.update({_run_key(r): r for r in stored(args.store)})
+    records = sorted(merged.values(), key=lambda r: (r["task"], r["variant"], r["control"],
+                                                     r["seed"]))
     args.jsonl.parent.mkdir(parents=True, exist_ok=True)
     with args.jsonl.open("w") as out:
         for r in records:

@@ -70,6 +70,8 @@ def test_overrides_and_round_trip():
         ("tail", -1, "tail must be an integer >= 0"),
         ("feature_units", "metric", "feature_units must be one of 'scaled', 'paper'"),
         ("tail_top", 1.5, "tail_top must be an integer >= 0"),
+        ("commit", 0, "commit must be an integer >= 1"),
+        ("commit", 2, r"commit=2 with planner.hold=1 .*lower commit to at most 1"),
         ("q_horizon", 3, "q_horizon must be 1 or 2"),
         ("cd_controller", "expert", "cd_controller must be one of 'neutral', 'random'"),
         ("model_free", "yes", "model_free must be True or False"),

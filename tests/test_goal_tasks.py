@@ -131,7 +131,7 @@ def test_cds_that_never_leave_a_stable_goal_are_an_error_naming_the_fix(features
 
 
 def test_mirroring_a_task_without_symmetry_fails_before_the_cds():
-    env = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0})
+    env = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0}, symmetries=())
     agent = AIPoL(AIPoLConfig.from_flat(**_TINY, cd_mirror=True))
     with pytest.raises(ValueError, match="cd_mirror=False, or declare one"):
         agent.fit(env, seed=0)

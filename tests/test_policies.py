@@ -91,6 +91,32 @@ def test_hold_repeats_each_action_and_picks_the_best_held_branch():
             ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=bad)
 
 
+def test_commit_follows_each_decision_for_its_steps_then_decides_again():
+    # The best action changes at every decision: a call decides only every `commit` steps.
+    decisions = []
+
+    def alternating(seq, _):
+        decisions.append(None)
+        return (seq[:, 0] == len(decisions) % 3).astype(float)
+
+    model = ScriptedModel(3, alternating)
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=3, commit=3)
+    actions = [policy(np.array([float(t)])) for t in range(7)]
+    assert actions == [1, 1, 1, 2, 2, 2, 0] and len(model.calls) == 3
+    # A state whose time does not follow the last one's (a new episode) decides anew.
+    assert policy(np.array([0.0])) == 1 and len(model.calls) == 4
+    policy.reset()
+    assert policy(np.array([1.0])) == 2 and len(model.calls) == 5
+    # commit=1: a decision every call, whatever the time says.
+    policy = ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=3)
+    calls = len(model.calls)
+    [policy(np.array([0.0])) for _ in range(3)]
+    assert len(model.calls) == calls + 3
+    for bad in (0, 4, 1.5):
+        with pytest.raises(ValueError, match=r"commit must be an integer in \[1, hold=3\]"):
+            ValueGreedyPolicy(model, _identity_value, _IDENTITY, hold=3, commit=bad)
+
+
 def test_a_tail_of_the_fixed_action_decides_by_where_the_branch_settles():
     # Action 0 looks best one step ahead, but after the tail action 1 leads higher.
     def settled_value(seq, _):

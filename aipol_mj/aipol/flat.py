@@ -1,5 +1,5 @@
-"""The old flat spelling of a config (38 names, as agent files written up to the stage
-packages hold it) and its one mapping onto the nested `AIPoLConfig`.
+"""The old flat spelling of a config (the 38 names that agent files written up to the stage
+packages hold, and ``commit``) and its one mapping onto the nested `AIPoLConfig`.
 
 ``FLAT`` maps each flat name to its path in the nested config; the constraints and defaults
 are the stage options' own (``CONSTRAINTS`` reads them, nothing is spelled twice). A flat
@@ -36,7 +36,8 @@ FLAT: dict[str, tuple[str, str]] = {
     "planner_options": ("", "planner_options"),
     "lookahead": ("planner", "lookahead"), "hold": ("planner", "hold"),
     "tail": ("planner", "tail"), "tail_top": ("planner", "tail_top"),
-    "noise_samples": ("planner", "noise_samples"), "near_goal": ("", "near_goal"),
+    "noise_samples": ("planner", "noise_samples"), "commit": ("planner", "commit"),
+    "near_goal": ("", "near_goal"),
     "near_goal_steps": ("near_goal", "steps"), "q_constraints": ("q", "constraints"),
     "q_C": ("q", "ranker.C"), "q_gamma": ("q", "ranker.gamma"), "q_features": ("q", "features"),
     "eta": ("q", "eta"), "q_horizon": ("q", "horizon"), "q_tail": ("q", "tail"),

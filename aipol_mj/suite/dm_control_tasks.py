@@ -30,8 +30,8 @@ cartpole/swingup*      the same
 pendulum/swingup       pole upright, at rest
 acrobot/swingup*       both links upright (tip at the target above), at rest
 point_mass/easy        the mass on the target, at rest; mirrored in x, y and both
-reacher/easy, /hard    the fingertip on the episode's target (inverse kinematics), at
-                       rest; U reads ``to_target`` and ``velocity`` only
+reacher/easy, /hard    the fingertip on the episode's target, at rest; U reads
+                       ``to_target``, ``velocity``, mirrored in x, y, both; 25 actions
 ball_in_cup/catch      the cup at rest, the ball resting in it; mirrored in x
 =====================  ===========================================================
 
@@ -164,11 +164,23 @@ def _ball_in_cup_at_rest(physics, random: np.random.RandomState) -> None:
 _FLIP_X = {"position": (-1.0, 1.0), "velocity": (-1.0, 1.0)}
 _FLIP_Y = {"position": (1.0, -1.0), "velocity": (1.0, -1.0)}
 _CUP_FLIP = {"position": (-1.0, 1.0, -1.0, 1.0), "velocity": (-1.0, 1.0, -1.0, 1.0)}
+# The planar arm mirrored across the world's x axis, its y axis, and both (a half turn), in
+# what U reads; the joint angles (not read) keep their sign (the y mirror maps them to pi - q,
+# no sign flip).
+_REACHER_MIRRORS = (
+    {"to_target": (1.0, -1.0), "velocity": -1.0},
+    {"to_target": (-1.0, 1.0), "velocity": -1.0},
+    {"to_target": -1.0},
+)
+# Five torque levels per joint, every pair: stops fine enough for the hard task's small target.
+_TORQUES = (-1.0, -0.3, 0.0, 0.3, 1.0)
 _REACHER = Recipe(
     reacher_on_target,
     # U reads the goal-relative entries only: where the target sits each episode is not in U.
     bounds={"position": (-np.pi, np.pi), "to_target": (-0.45, 0.45), "velocity": (-20.0, 20.0)},
     features=("to_target", "velocity"),
+    symmetries=_REACHER_MIRRORS,
+    actions=tuple(itertools.product(_TORQUES, _TORQUES)),
 )
 #: Goal tasks of dm_control: a goal state, bounds by observation key.
 GOAL_RECIPES: Mapping[tuple[str, str], Recipe] = {

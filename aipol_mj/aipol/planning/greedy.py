@@ -2,7 +2,8 @@
 
 Both score every candidate in one vectorised call to the ranking function (one
 ``decision_function`` call per decision) and break ties deterministically, so a policy is a
-function of the state: pi_U towards the neutral action (as the sampling planner, so that on
+function of the state (pi_U with ``commit`` > 1 aside: of the state at its last decision):
+pi_U towards the neutral action (as the sampling planner, so that on
 a constant U the greedy control holds still rather than pushing every actuator to -1), then
 the lowest action index; pi_Q towards the lowest action index.
 """
@@ -99,6 +100,10 @@ class ValueGreedyPolicy:
       tail_top: m >= 0 continuations per first action that get the tail (0: all of them).
       neutral: The action index tied first actions go to (default: the all-zero row of the
         task's actions, if any; else the lowest tied index).
+      commit: C in [1, L] control steps each decision's first action is followed for, as
+        its branch held it, before the next decision (a C-th of the cost per control step).
+        Calls must then follow one episode's states (``TransitionModel.get_state()``, time
+        first): a state whose time does not follow the last one's decides anew.
     """
 
     def __init__(
@@ -113,8 +118,15 @@ class ValueGreedyPolicy:
         tail_action: int | None = None,
         tail_top: int = 0,
         neutral: int | None = None,
+        commit: int = 1,
     ) -> None:
         _check_counts(hold, tail, tail_top)
+        if not (isinstance(commit, (int, np.integer)) and not isinstance(commit, bool)
+                and 1 <= commit <= hold):
+            raise ValueError(f"commit must be an integer in [1, hold={hold}] (control steps "
+                             f"each decision is followed for), got {commit!r}.")
+        self.commit = int(commit)
+        self.reset()
         self.model = model
         self.value = value
         self.features = features
@@ -214,9 +226,26 @@ class ValueGreedyPolicy:
         scores = self._scores(self._branches.predict(state, rows))
         return scores.reshape(self.n_actions, -1).max(axis=1)
 
+    def reset(self) -> None:
+        """Forgets the last decision: the next call decides (with ``commit`` > 1)."""
+        self._time, self._since, self._action = None, 0, None
+
     def __call__(self, state: np.ndarray) -> int:
         """The action index pi_U(state) for a ``TransitionModel.get_state()`` vector; tied
-        best actions go to the neutral one, else to the lowest index."""
+        best actions go to the neutral one, else to the lowest index. With ``commit`` C > 1
+        the last decision's action for C steps of its episode, then a new decision."""
+        if self.commit == 1:
+            return self.decide(state)
+        time = float(np.asarray(state, dtype=float)[0])
+        follows = self._time is not None and time > self._time
+        self._time = time
+        if not (follows and self._since < self.commit):
+            self._action, self._since = self.decide(state), 0
+        self._since += 1
+        return self._action
+
+    def decide(self, state: np.ndarray) -> int:
+        """pi_U(state) decided now, whatever ``commit`` holds."""
         scores = self.action_scores(state)
         best = scores == scores.max()
         if self.neutral is not None and best[self.neutral]:

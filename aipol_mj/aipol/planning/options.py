@@ -59,6 +59,8 @@ class GreedyOptions(PlannerOptions):
       tail_top: With a tail and lookahead > 1: the continuations of each first action, best
         first by U without the tail, that get the tail (0: all of them).
       noise_samples: k noise draws averaged per branch (Eq. 6); 0: the noise-free model.
+      commit: Control steps each decision's first action is followed for before the next
+        decision (1: a decision every step; at most ``hold``, the steps its branch held it).
     """
 
     CONSTRAINTS = {
@@ -67,6 +69,7 @@ class GreedyOptions(PlannerOptions):
         "tail": Integer(0),
         "tail_top": Integer(0),
         "noise_samples": Integer(0),
+        "commit": Integer(1),
     }
 
     lookahead: int = 1
@@ -74,8 +77,13 @@ class GreedyOptions(PlannerOptions):
     tail: int = 0
     tail_top: int = 0
     noise_samples: int = 0
+    commit: int = 1
 
     def check(self) -> None:
+        if self.commit > self.hold:
+            raise ValueError(f"planner.commit={self.commit!r} with planner.hold={self.hold!r} "
+                             "(a decision is followed for at most the steps its branch held "
+                             f"the action; raise hold or lower commit to at most {self.hold}).")
         if self.tail_top and not self.tail:
             raise ValueError(f"planner.tail_top={self.tail_top!r} with planner.tail=0 (no "
                              "tail to give the continuations; leave tail_top at 0).")

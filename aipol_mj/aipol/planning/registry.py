@@ -28,7 +28,7 @@ def _greedy(problem: PlanningProblem) -> Planner:
         # A tail needs the neutral action: neutral_action names the problem if there is none.
         hold=o.hold, tail=o.tail,
         tail_action=neutral_action(problem.actions) if o.tail else None,
-        tail_top=o.tail_top, neutral=problem.neutral,
+        tail_top=o.tail_top, neutral=problem.neutral, commit=o.commit,
     )
 
 

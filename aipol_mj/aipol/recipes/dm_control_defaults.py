@@ -75,11 +75,15 @@ DM_CONTROL_DEFAULTS.update({
     # One step looked ahead (the action held 2 steps), then the 30-step neutral tail; each
     # CD mirrored in x, y and both.
     ("point_mass", "easy"): dict(_BALANCE, lookahead=1, tail_top=0),
-    # 40 CDs, unmirrored (the reacher declares no symmetry); U on (to_target, velocity).
-    ("reacher", "easy"): dict(_BALANCE, n_cds=40, cd_mirror=False),
-    ("reacher", "hard"): dict(_BALANCE, n_cds=40, cd_mirror=False),
-    # One step looked ahead, then the neutral tail; each CD mirrored in x.
-    ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0),
+    # One step looked ahead, then the neutral tail; each CD mirrored in x, y and both (a
+    # symmetric U peaks on the target itself); U on (to_target, velocity); the task's 25
+    # actions.
+    ("reacher", "easy"): dict(_BALANCE, lookahead=1, tail_top=0),
+    ("reacher", "hard"): dict(_BALANCE, lookahead=1, tail_top=0),
+    # One step looked ahead, then the neutral tail, each decision followed for the 2 steps
+    # its branch held the action; CDs of 300 states (the ball leaves the cup and swings), each
+    # mirrored in x.
+    ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0, cd_length=300, commit=2),
 })
 
 # Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
