@@ -132,6 +132,7 @@ add_variant("la1_commit2", "balance_la1", commit=2)
 add_variant("len300_commit2", "la1_len300", commit=2)
 add_variant("l300c2_cds40", "len300_commit2", n_cds=40)
 add_variant("l300c2_len600", "len300_commit2", cd_length=600)
+add_variant("l300c2_cds80", "len300_commit2", n_cds=80)
 # The reacher's mirror symmetries in what U reads (to_target, velocity): across the world's
 # x axis, its y axis, and both (a half turn). The arm's angles (not read by U) keep their sign.
 _REACHER_MIRRORS = [{"to_target": [1.0, -1.0], "velocity": -1.0},

@@ -81,9 +81,10 @@ DM_CONTROL_DEFAULTS.update({
     ("reacher", "easy"): dict(_BALANCE, lookahead=1, tail_top=0),
     ("reacher", "hard"): dict(_BALANCE, lookahead=1, tail_top=0),
     # One step looked ahead, then the neutral tail, each decision followed for the 2 steps
-    # its branch held the action; CDs of 300 states (the ball leaves the cup and swings), each
-    # mirrored in x.
-    ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0, cd_length=300, commit=2),
+    # its branch held the action; 80 CDs of 300 states (the ball leaves the cup and swings),
+    # each mirrored in x.
+    ("ball_in_cup", "catch"): dict(_BALANCE, lookahead=1, tail_top=0, n_cds=80, cd_length=300,
+                                   commit=2),
 })
 
 # Read-only copies (nested dicts too): a config built from a recipe, or its caller, cannot
