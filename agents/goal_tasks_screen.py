@@ -139,6 +139,8 @@ _REACHER_MIRRORS = [{"to_target": [1.0, -1.0], "velocity": -1.0},
                     {"to_target": [-1.0, 1.0], "velocity": -1.0},
                     {"to_target": -1.0}]
 add_variant("sym", "balance", task_kwargs={"symmetries": _REACHER_MIRRORS})
+# nm_cds40 as the first round ran it on the reacher: 9 actions, no symmetry declared.
+add_variant("nm_cds40_a9", "nm_cds40", task_kwargs={"actions": "product", "symmetries": []})
 add_variant("sym_hold1", "sym", hold=1)
 add_variant("sym_la1", "sym", lookahead=1, tail_top=0)
 add_variant("sym_la1_a25", "sym_la1", task_kwargs={"actions": _A25})
