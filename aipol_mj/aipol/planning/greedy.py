@@ -45,6 +45,22 @@ def action_sequences(n_actions: int, lookahead: int) -> np.ndarray:
     return np.array(list(itertools.product(range(n_actions), repeat=lookahead)), dtype=np.intp)
 
 
+def _checked_commit(commit, hold: int) -> int:
+    if not (isinstance(commit, (int, np.integer)) and not isinstance(commit, bool)
+            and 1 <= commit <= hold):
+        raise ValueError(f"commit must be an integer in [1, hold={hold}] (control steps "
+                         f"each decision is followed for), got {commit!r}.")
+    return int(commit)
+
+
+def _neutral_of(model) -> int | None:
+    """The index of the task's all-zero action, if the model knows its task and it has one."""
+    if not isinstance(model, TaskModel):
+        return None
+    zero = np.flatnonzero(np.all(np.asarray(model.task.actions) == 0.0, axis=1))
+    return int(zero[0]) if zero.size else None
+
+
 def _check_counts(hold: Any, tail: Any, tail_top: Any) -> None:
     """A ValueError for a hold, tail or tail_top that is not an integer in range."""
     for name, number, low, unit in (
@@ -122,11 +138,7 @@ class ValueGreedyPolicy:
         commit: int = 1,
     ) -> None:
         _check_counts(hold, tail, tail_top)
-        if not (isinstance(commit, (int, np.integer)) and not isinstance(commit, bool)
-                and 1 <= commit <= hold):
-            raise ValueError(f"commit must be an integer in [1, hold={hold}] (control steps "
-                             f"each decision is followed for), got {commit!r}.")
-        self.commit = int(commit)
+        self.commit = _checked_commit(commit, hold)
         self.reset()
         self.model = model
         self.value = value
@@ -135,11 +147,7 @@ class ValueGreedyPolicy:
         self.hold = int(hold)
         self.tail = int(tail)
         self.n_actions = model.n_actions
-        task = model.task if isinstance(model, TaskModel) else None
-        if neutral is None and task is not None:
-            zero = np.flatnonzero(np.all(np.asarray(task.actions) == 0.0, axis=1))
-            neutral = int(zero[0]) if zero.size else None
-        self.neutral = neutral
+        self.neutral = _neutral_of(model) if neutral is None else neutral
         if self.tail and (
             tail_action is None or not 0 <= int(tail_action) < self.n_actions
         ):
