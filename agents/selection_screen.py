@@ -1,0 +1,193 @@
+"""Validates the reward-free criterion (`aipol_mj.aipol.selection.goal_score`) against the
+true returns, and measures what choosing by it gives.
+
+    python agents/selection_screen.py run cartpole/balance point_mass/easy --seeds 0-2
+    python agents/selection_screen.py table [--tries 3]
+    python agents/selection_screen.py export          # the store -> docs/selection_runs.jsonl
+
+A run is one candidate config (`selection.candidates`: the screened recipes of the dm_control
+tasks, `selection.derived` for the task) fitted on one task with one seed, then scored twice:
+by `goal_score` (its own episodes, from starts drawn from the run's seed, the reward unread)
+and by dm_control's return of one episode from the task's own start for that seed (as
+``agents/goal_tasks_screen.py`` plays it). A candidate that cannot fit the task is stored with
+its error. The runs are a sweep in a SQLite store (default ``runs/selection.sqlite``).
+
+``table`` prints, per task, each candidate's mean score and return, the rank correlation
+(Spearman) of score and return over every run of the task, and what the selection returns:
+per seed, the return of the candidate of highest score, among all candidates and among all
+but the task's own recipe (as for a task nobody screened); with ``--tries k``, the same over
+blocks of k seeds of each candidate (a best-of-k refit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from aipol_mj.experiments.scripts import run_script
+from aipol_mj.scripts import parse_seeds
+
+EXPERIMENT = "selection"
+TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
+         "point_mass/easy", "reacher/easy", "ball_in_cup/catch")
+
+
+def run(job: dict, seed: int) -> dict:
+    """One run: ``job`` holds task, candidate, criterion (GoalCriterion's fields)."""
+    from aipol_mj import suite
+    from aipol_mj.aipol import AIPoL
+    from aipol_mj.aipol.selection import GoalCriterion, candidates, derived, goal_score
+    from aipol_mj.experiments.evaluation import run_episode
+
+    domain, task = job["task"].split("/")
+    env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
+    config = derived(candidates()[job["candidate"]], env)
+    started = time.perf_counter()
+    try:
+        agent = AIPoL(config).fit(env, seed=seed)
+    except ValueError as error:
+        return {"error": str(error), "seed": seed}
+    trained = time.perf_counter()
+    score_seed = int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
+    score = goal_score(agent, env, GoalCriterion(**job["criterion"]), score_seed)
+    cpu = time.process_time()
+    record = run_episode(agent, env, seed)
+    record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
+    record.update(seed=seed, train_s=trained - started, score=score.score, near=score.near,
+                  first_near=score.first_near, score_model_steps=score.model_steps,
+                  score_s=score.seconds)
+    return record
+
+
+def screen(args: argparse.Namespace) -> None:
+    from aipol_mj.aipol.selection import candidates
+    from aipol_mj.experiments.sweep import Experiment, run_sweep
+
+    criterion = dict(episodes=args.episodes, steps=args.score_steps, radius=args.radius)
+    grid = [dict(task=task, candidate=name, criterion=criterion)
+            for task in args.task for name in (args.candidates or candidates())]
+    experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
+    report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
+    print(report, flush=True)
+    for line in report.errors:
+        print(line, flush=True)
+
+
+def stored(path: Path) -> list[dict]:
+    from aipol_mj.experiments.store import ResultStore
+
+    if not path.exists():
+        return []
+    with ResultStore(path) as store:
+        return [{**dict(record.result), **record.config, "seed": record.seed}
+                for record in store.records(EXPERIMENT, status="finished")]
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation (average ranks for ties)."""
+    from scipy.stats import spearmanr
+
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan")
+    return float(spearmanr(x, y).statistic)
+
+
+def chosen_returns(runs: list[dict], names: list[str], tries: int) -> list[float]:
+    """Per block of ``tries`` seeds: the return of the run of highest score among ``names``."""
+    by_seed = defaultdict(dict)
+    for r in runs:
+        by_seed[r["seed"]][r["candidate"]] = r
+    seeds = sorted(by_seed)
+    out = []
+    for start in range(0, len(seeds) - tries + 1, tries):
+        block = [by_seed[s][n] for s in seeds[start:start + tries] for n in names
+                 if n in by_seed[s] and "error" not in by_seed[s][n]]
+        if block:
+            out.append(max(block, key=lambda r: r["score"])["return"])
+    return out
+
+
+def table(args: argparse.Namespace) -> None:
+    runs = [r for r in stored(args.store) if not args.task or r["task"] in args.task]
+    by_task = defaultdict(list)
+    for r in runs:
+        by_task[r["task"]].append(r)
+    every_x, every_y = [], []
+    for task, rs in sorted(by_task.items()):
+        print(f"\n{task}")
+        print(f"  {'candidate':<18} {'runs':>4} {'score':>6} {'near':>5} {'return':>7} "
+              f"{'min':>6} {'score s':>7} {'cpu ms':>6}")
+        names = sorted({r["candidate"] for r in rs})
+        for name in names:
+            ok = [r for r in rs if r["candidate"] == name and "error" not in r]
+            if not ok:
+                print(f"  {name:<18} cannot fit: {rs[0].get('error', '')[:60]}")
+                continue
+            returns = np.array([r["return"] for r in ok])
+            print(f"  {name:<18} {len(ok):>4} {np.mean([r['score'] for r in ok]):6.3f} "
+                  f"{np.mean([r['near'] for r in ok]):5.2f} {returns.mean():7.1f} "
+                  f"{returns.min():6.1f} {np.median([r['score_s'] for r in ok]):7.1f} "
+                  f"{np.mean([r['decision_cpu_us'] for r in ok]) / 1e3:6.2f}")
+        ok = [r for r in rs if "error" not in r]
+        x = np.array([r["score"] for r in ok])
+        y = np.array([r["return"] for r in ok])
+        every_x.append(x)
+        every_y.append(y)
+        others = [n for n in names if n != task]
+        chosen = chosen_returns(rs, names, args.tries)
+        held_out = chosen_returns(rs, others, args.tries)
+        print(f"  Spearman(score, return) over {len(ok)} runs: {spearman(x, y):.2f}; chosen "
+              f"(best of {args.tries} per candidate): mean return {np.mean(chosen):.1f} over "
+              f"{len(chosen)}; own recipe left out: {np.mean(held_out):.1f}")
+    if every_x:
+        pooled = spearman(np.concatenate(every_x), np.concatenate(every_y))
+        within = np.nanmean([spearman(x, y) for x, y in zip(every_x, every_y, strict=True)])
+        print(f"\nall tasks: Spearman {pooled:.2f}; mean within-task {within:.2f}")
+
+
+def export(args: argparse.Namespace) -> None:
+    records = sorted(stored(args.store), key=lambda r: (r["task"], r["candidate"], r["seed"]))
+    args.jsonl.parent.mkdir(parents=True, exist_ok=True)
+    with args.jsonl.open("w") as out:
+        for r in records:
+            out.write(json.dumps(r, sort_keys=True) + "\n")
+    print(f"wrote {len(records)} runs to {args.jsonl}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("command", choices=("run", "table", "export"))
+    parser.add_argument("task", nargs="*", help=f"tasks: {', '.join(TASKS)}")
+    parser.add_argument("--candidates", nargs="+", default=None,
+                        help="candidate names (default: every one of selection.candidates)")
+    parser.add_argument("--seeds", default="0-2", help="e.g. 0-9 or 1000-1009,5")
+    parser.add_argument("--episodes", type=int, default=2, help="the criterion's episodes")
+    parser.add_argument("--score-steps", type=int, default=300,
+                        help="the criterion's steps per episode")
+    parser.add_argument("--radius", type=float, default=0.1, help="the criterion's radius")
+    parser.add_argument("--tries", type=int, default=1, help="table: best of k seeds")
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--store", type=Path, default=Path("runs/selection.sqlite"))
+    parser.add_argument("--jsonl", type=Path, default=Path("docs/selection_runs.jsonl"))
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", module="aipol_mj")
+    if args.command == "table":
+        table(args)
+    elif args.command == "export":
+        export(args)
+    else:
+        if not args.task or set(args.task) - set(TASKS):
+            parser.error(f"run needs tasks among {', '.join(TASKS)}")
+        screen(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_script(main))

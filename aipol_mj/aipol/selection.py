@@ -1,0 +1,219 @@
+"""Choosing among candidate configs without the reward: a goal-proximity criterion.
+
+AIPoL knows the goal state (the CDs start there) and, model-based, the exact model. So a
+fitted agent can be judged before it is used, without the task's reward or success flag:
+play it for a few episodes from the task's own starts and measure how close to the goal
+state it brings the system and keeps it. `goal_score` is that measure, `select` fits every
+candidate config (and, with ``tries``, several seeds of each) and keeps the best-scoring
+agent: a training whose U is bad scores low and is refitted rather than used.
+
+Closeness is read in U's own feature space (``agent.features_``: the task's feature columns,
+scaled to [0, 1] by its bounds, angles as (cos, sin)), as the distance to the nearest CD
+start over the space's diameter; a task's ``goal_reached`` counts the rest of an episode
+that reached it as at the goal. The reward is never read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from dm_control.rl import control
+
+from aipol_mj.aipol.agent import AIPoL
+from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.suite import protocol
+from aipol_mj.suite.environment import dm_environment, flat_observation, seed_task
+from aipol_mj.validation import validate_number
+
+
+def _check_count(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalCriterion:
+    """How `goal_score` plays and scores a fitted agent.
+
+    Attributes:
+      episodes: Episodes played from the task's own start distribution.
+      steps: Control steps each episode is cut to (None: the task's whole episode).
+      radius: The goal's neighbourhood, a fraction of the feature space's diameter: a step
+        scores exp(-(d / radius)^2 / 2) at distance d from the goal, and counts as near the
+        goal when d <= radius.
+    """
+
+    episodes: int = 2
+    steps: int | None = 300
+    radius: float = 0.1
+
+    def __post_init__(self) -> None:
+        _check_count("episodes", self.episodes)
+        if self.steps is not None:
+            _check_count("steps", self.steps)
+        validate_number("radius", self.radius, 0.0, 1.0, low_open=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class GoalScore:
+    """`goal_score`'s figures, each a mean over the episodes.
+
+    Attributes:
+      score: The mean over steps of exp(-(d / radius)^2 / 2): 1 at the goal throughout.
+      near: The fraction of steps within ``radius`` of the goal.
+      first_near: The first step within ``radius`` (the episode's length if never).
+      model_steps: Control steps the episodes and their decisions simulated in the model.
+      seconds: Wall time of the episodes.
+    """
+
+    score: float
+    near: float
+    first_near: float
+    model_steps: int
+    seconds: float
+
+
+def goal_distances(agent: AIPoL, observations: np.ndarray) -> np.ndarray:
+    """The distance of each flat observation (n, obs_dim) to the nearest CD start, in U's
+    feature space, over that space's diameter."""
+    features = agent.features_
+    goals = features(np.stack([cd.observations[0] for cd in agent.counter_demonstrations_]))
+    points = features(np.asarray(observations, dtype=float))
+    gaps = np.linalg.norm(points[:, None, :] - goals[None, :, :], axis=-1).min(axis=1)
+    return gaps / features.diameter
+
+
+def goal_score(
+    agent: AIPoL,
+    env: control.Environment,
+    criterion: GoalCriterion = GoalCriterion(),
+    seed: int = 0,
+) -> GoalScore:
+    """Plays ``agent`` in ``env`` (the env it plans in) for ``criterion.episodes`` episodes
+    seeded from ``seed`` and scores their closeness to the goal (`GoalCriterion`)."""
+    env = dm_environment(env)
+    if agent.env is not env:
+        agent.bind(env)
+    model = agent.transition_model
+    simulated_before = model.predicted_steps if model is not None else 0
+    started = time.perf_counter()
+    seeds = np.random.SeedSequence(seed).generate_state(criterion.episodes)
+    scores, nears, firsts, played = [], [], [], 0
+    for episode_seed in seeds:
+        observations, reached = _play(agent, env, int(episode_seed), criterion.steps)
+        played += len(observations) - 1
+        gaps = goal_distances(agent, observations[1:])
+        if reached:  # the task ended at its goal: the rest of the episode counts as there
+            length = criterion.steps or len(gaps)
+            gaps = np.concatenate([gaps, np.zeros(max(length - len(gaps), 0))])
+        near = gaps <= criterion.radius
+        scores.append(float(np.mean(np.exp(-0.5 * (gaps / criterion.radius) ** 2))))
+        nears.append(float(near.mean()))
+        firsts.append(float(np.argmax(near)) if near.any() else float(len(near)))
+    simulated = (model.predicted_steps if model is not None else 0) - simulated_before
+    return GoalScore(float(np.mean(scores)), float(np.mean(nears)), float(np.mean(firsts)),
+                     int(simulated + played), time.perf_counter() - started)
+
+
+def _play(agent: AIPoL, env: control.Environment, seed: int,
+          steps: int | None) -> tuple[np.ndarray, bool]:
+    """One episode's flat observations (the start first) and whether it ended at the goal;
+    the reward is not read."""
+    seed_task(env, seed)
+    time_step = env.reset()
+    observations = [flat_observation(env)]
+    while not time_step.last() and (steps is None or len(observations) <= steps):
+        time_step = env.step(agent.actions_[agent.act_now()])
+        observations.append(flat_observation(env))
+    observations = np.array(observations)
+    reached = bool(time_step.last() and protocol.goal_reached(env.task, observations[-1:])[0])
+    return observations, reached
+
+
+def candidates() -> dict[str, AIPoLConfig]:
+    """The declared candidate set: every distinct screened recipe of the dm_control tasks,
+    named by the first task it was screened on (``'cartpole/balance'``, ...)."""
+    out: dict[str, AIPoLConfig] = {}
+    for (domain, task), fields in DM_CONTROL_DEFAULTS.items():
+        config = AIPoLConfig.from_record(fields)
+        if config not in out.values():
+            out[f"{domain}/{task}"] = config
+    return out
+
+
+def derived(config: AIPoLConfig, env: control.Environment) -> AIPoLConfig:
+    """``config`` with what the task decides derived from it: no CD or Q mirror where the
+    task declares no state symmetry (the near-goal agent's too)."""
+    task = dm_environment(env).task
+    if protocol.observation_symmetries(task):
+        return config
+    paths = {"cd.mirror": False}
+    if config.q is not None:
+        paths["q.mirror"] = False
+    if config.near_goal is not None:
+        paths["near_goal.config.cd.mirror"] = False
+    return config.replace_paths(paths)
+
+
+@dataclasses.dataclass(frozen=True)
+class Selection:
+    """What `select` chose and why.
+
+    Attributes:
+      agent: The best-scoring fitted agent, bound to the env.
+      index: Its candidate's index in the configs given.
+      seed: The seed it was fitted with.
+      scores: (candidate index, fit seed, `GoalScore`, or the fit's error message) of every
+        fit, in order.
+      fit_seconds: Wall time of all the fits.
+    """
+
+    agent: AIPoL
+    index: int
+    seed: int
+    scores: tuple[tuple[int, int, GoalScore], ...]
+    fit_seconds: float
+
+
+def select(
+    configs: Sequence[AIPoLConfig],
+    env: control.Environment,
+    seed: int = 0,
+    tries: int = 1,
+    criterion: GoalCriterion = GoalCriterion(),
+) -> Selection:
+    """Fits each config (`derived` for the task) ``tries`` times, seeds drawn from ``seed``,
+    on ``env`` and keeps the agent of the highest `goal_score`; no reward is read. Ties go to
+    the earlier fit; a config that cannot fit this task (its CDs never leave the goal, say)
+    is passed over with its error kept, and a ValueError lists them all if none fits."""
+    configs = list(configs)
+    if not configs or not all(isinstance(config, AIPoLConfig) for config in configs):
+        raise ValueError("configs must be a non-empty sequence of AIPoLConfig.")
+    _check_count("tries", tries)
+    env = dm_environment(env)
+    fit_seeds = np.random.SeedSequence(seed).generate_state(len(configs) * tries + 1)
+    score_seed = int(fit_seeds[-1])
+    scores, best, fit_seconds = [], None, 0.0
+    for index, config in enumerate(configs):
+        for attempt in range(tries):
+            fit_seed = int(fit_seeds[index * tries + attempt])
+            try:
+                agent = AIPoL(derived(config, env)).fit(env, seed=fit_seed)
+            except ValueError as error:
+                scores.append((index, fit_seed, str(error)))
+                continue
+            fit_seconds += agent.fit_seconds_["total"]
+            result = goal_score(agent, env, criterion, score_seed)
+            scores.append((index, fit_seed, result))
+            if best is None or result.score > best[2].score:
+                best = (index, fit_seed, result, agent)
+    if best is None:
+        raise ValueError("No candidate config fits this task: " + "; ".join(
+            f"candidate {index}: {error}" for index, _, error in scores))
+    index, fit_seed, _, agent = best
+    return Selection(agent.bind(env), index, fit_seed, tuple(scores), fit_seconds)

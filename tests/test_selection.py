@@ -1,0 +1,109 @@
+"""The reward-free criterion and the selection built on it (aipol_mj.aipol.selection)."""
+
+import numpy as np
+import pytest
+
+from aipol_mj import suite
+from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.aipol.selection import (
+    GoalCriterion,
+    candidates,
+    derived,
+    goal_distances,
+    goal_score,
+    select,
+)
+
+_SMALL = dict(n_cds=4, cd_length=60, cd_start="target", cd_controller="random",
+              cd_mirror=True, u_features="quadratic", u_C=1.0, lookahead=1, hold=2, tail=30)
+_SHORT = GoalCriterion(episodes=2, steps=80)
+
+
+@pytest.fixture(scope="module")
+def point_mass():
+    return suite.load("dm_control/point_mass", "easy", task_kwargs={"random": 0})
+
+
+@pytest.fixture(scope="module")
+def fitted(point_mass):
+    return AIPoL(AIPoLConfig.from_record(_SMALL)).fit(point_mass, seed=0)
+
+
+def test_the_goal_is_at_distance_zero_and_a_far_state_farther(fitted):
+    starts = np.stack([cd.observations[0] for cd in fitted.counter_demonstrations_])
+    assert np.allclose(goal_distances(fitted, starts), 0.0)
+    later = np.stack([cd.observations[-1] for cd in fitted.counter_demonstrations_])
+    assert np.all(goal_distances(fitted, later) > 0.0)
+
+
+def test_a_learned_u_scores_above_the_same_planner_on_a_constant_u(fitted, point_mass):
+    learned = goal_score(fitted, point_mass, _SHORT, seed=3)
+    fitted.set_pseudo_value(lambda rows: np.zeros(len(rows)))
+    try:
+        constant = goal_score(fitted, point_mass, _SHORT, seed=3)
+    finally:
+        fitted.set_pseudo_value(None)
+    assert learned.score > constant.score + 0.1
+    assert learned.near > constant.near
+    assert learned.first_near < constant.first_near
+    # Every step played and every step the decisions simulated counts.
+    assert learned.model_steps > 2 * _SHORT.steps
+
+
+def test_the_score_is_a_function_of_its_seed(fitted, point_mass):
+    first, again = (goal_score(fitted, point_mass, _SHORT, seed=5) for _ in range(2))
+    assert first.score == again.score and first.first_near == again.first_near
+
+
+@pytest.mark.parametrize("fields, match", [
+    (dict(episodes=0), "episodes must be an integer >= 1"),
+    (dict(steps=2.5), "steps must be an integer >= 1"),
+    (dict(radius=0.0), r"radius must lie in \(0.0, 1.0\]"),
+    (dict(radius=float("nan")), "radius must"),
+])
+def test_a_bad_criterion_is_refused_naming_what_is_valid(fields, match):
+    with pytest.raises(ValueError, match=match):
+        GoalCriterion(**fields)
+
+
+def test_select_passes_over_a_config_that_cannot_fit_and_keeps_the_best(point_mass):
+    neutral = AIPoLConfig.from_record(dict(_SMALL, cd_controller="neutral"))
+    good = AIPoLConfig.from_record(_SMALL)
+    chosen = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT)
+    assert chosen.index == 1
+    failed = [entry for entry in chosen.scores if entry[0] == 0]
+    assert len(failed) == 2 and all("never leave the target" in e[2] for e in failed)
+    kept = max((e for e in chosen.scores if e[0] == 1), key=lambda e: e[2].score)
+    assert chosen.seed == kept[1]
+    assert chosen.agent.env is point_mass
+    # The same seed, the same choice and the same agent.
+    again = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT)
+    assert again.seed == chosen.seed
+    assert again.scores[2][2].score == chosen.scores[2][2].score
+
+
+def test_select_says_why_when_no_config_fits(point_mass):
+    neutral = AIPoLConfig.from_record(dict(_SMALL, cd_controller="neutral"))
+    with pytest.raises(ValueError, match="No candidate config fits this task: candidate 0"):
+        select([neutral], point_mass, criterion=_SHORT)
+    with pytest.raises(ValueError, match="non-empty sequence of AIPoLConfig"):
+        select([], point_mass)
+    with pytest.raises(ValueError, match="tries must be an integer >= 1"):
+        select([neutral], point_mass, tries=0)
+
+
+def test_mirrors_are_derived_off_where_the_task_declares_no_symmetry(point_mass):
+    reacher = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0})
+    mirrored = AIPoLConfig.from_record(_SMALL)
+    assert derived(mirrored, point_mass) == mirrored
+    assert derived(mirrored, reacher).cd.mirror is False
+    swing = candidates()["cartpole/swingup"]
+    assert swing.near_goal is not None
+    assert derived(swing, reacher).near_goal.config.cd.mirror is False
+
+
+def test_the_candidates_are_the_distinct_screened_recipes():
+    found = candidates()
+    assert len(set(found.values())) == len(found) >= 4
+    assert found["cartpole/balance"] == AIPoLConfig.for_domain("dm_control/cartpole",
+                                                               task="balance")
