@@ -15,7 +15,8 @@ its error. The runs are a sweep in a SQLite store (default ``runs/selection.sqli
 ``table`` prints, per task, each candidate's mean score and return, the rank correlation
 (Spearman) of score and return over every run of the task, and what the selection returns:
 per seed, the return of the candidate of highest score, among all candidates and among all
-but the task's own recipe (as for a task nobody screened); with ``--tries k``, the same over
+but the task's own recipe (as for a task nobody screened; a recipe shared by several tasks
+is named by the first); with ``--tries k``, the same over
 blocks of k seeds of each candidate (a best-of-k refit).
 """
 
@@ -114,6 +115,16 @@ def chosen_returns(runs: list[dict], names: list[str], tries: int) -> list[float
     return out
 
 
+def own_recipe_names(task: str) -> set[str]:
+    """The candidates that are ``task``'s own screened recipe (whatever their name)."""
+    from aipol_mj.aipol import AIPoLConfig
+    from aipol_mj.aipol.selection import candidates
+
+    domain, name = task.split("/")
+    own = AIPoLConfig.for_domain(f"dm_control/{domain}", task=name)
+    return {key for key, config in candidates().items() if config == own}
+
+
 def table(args: argparse.Namespace) -> None:
     runs = [r for r in stored(args.store) if not args.task or r["task"] in args.task]
     by_task = defaultdict(list)
@@ -126,9 +137,10 @@ def table(args: argparse.Namespace) -> None:
               f"{'min':>6} {'score s':>7} {'cpu ms':>6}")
         names = sorted({r["candidate"] for r in rs})
         for name in names:
-            ok = [r for r in rs if r["candidate"] == name and "error" not in r]
+            mine = [r for r in rs if r["candidate"] == name]
+            ok = [r for r in mine if "error" not in r]
             if not ok:
-                print(f"  {name:<18} cannot fit: {rs[0].get('error', '')[:60]}")
+                print(f"  {name:<18} cannot fit: {mine[0]['error'][:60]}")
                 continue
             returns = np.array([r["return"] for r in ok])
             print(f"  {name:<18} {len(ok):>4} {np.mean([r['score'] for r in ok]):6.3f} "
@@ -140,7 +152,7 @@ def table(args: argparse.Namespace) -> None:
         y = np.array([r["return"] for r in ok])
         every_x.append(x)
         every_y.append(y)
-        others = [n for n in names if n != task]
+        others = [n for n in names if n not in own_recipe_names(task)]
         chosen = chosen_returns(rs, names, args.tries)
         held_out = chosen_returns(rs, others, args.tries)
         print(f"  Spearman(score, return) over {len(ok)} runs: {spearman(x, y):.2f}; chosen "
