@@ -107,3 +107,13 @@ def test_the_candidates_are_the_distinct_screened_recipes():
     assert len(set(found.values())) == len(found) >= 4
     assert found["cartpole/balance"] == AIPoLConfig.for_domain("dm_control/cartpole",
                                                                task="balance")
+
+
+def test_train_select_refuses_a_config_of_its_own_before_any_fit(tmp_path):
+    from _helpers import run_cli
+
+    for extra in (["--set", "u.ranker.C=3"], ["--model-free"]):
+        code, err = run_cli(["train", "dm_control/point_mass", "easy", "--select", "1",
+                             "--out", str(tmp_path / "a.npz"), *extra])
+        assert code == 2 and "--select chooses among the candidate recipes" in err
+    assert not (tmp_path / "a.npz").exists()

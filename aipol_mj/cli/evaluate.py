@@ -74,6 +74,12 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     _add_common(parser, "seed of the training (its CDs, RankSVM draws) and of the env",
                 required=True)
     parser.add_argument("--out", required=True, type=Path, help="agent file to write (.npz)")
+    parser.add_argument(
+        "--select", type=POSITIVE, default=None, metavar="TRIES",
+        help="fit every candidate recipe (aipol_mj.aipol.selection.candidates) TRIES times "
+        "and keep the agent that a reward-free criterion scores best (played episodes' "
+        "closeness to the goal state; the reward is never read)",
+    )
 
 
 def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,10 +123,17 @@ def _run_train(args: argparse.Namespace) -> int:
     resolve_task(args)
     task = args.task
     # Every argument (task, config, task arguments) is checked before --out's folder is made.
+    if args.select is not None and (args.model_free or args.overrides):
+        raise ValueError("--select chooses among the candidate recipes as they are; drop "
+                         "--model-free and --set (or train one config without --select).")
     config = _config(args)
     env = suite.load(args.domain, task, task_kwargs={**_task_kwargs(args), "random": args.seed})
     validate_output_file(_agent_path(args.out), "agent file")
-    agent = AIPoL(config).fit(env, seed=args.seed)
+    if args.select is None:
+        agent = AIPoL(config).fit(env, seed=args.seed)
+    else:
+        agent = _selected(env, args.seed, args.select)
+        config = agent.config
     path = agent.save(args.out)
     kind = "model-free (pi_Q)" if config.model_free else "model-based (pi_U)"
     print(f"AIPoL {kind} on {args.domain}/{task}, seed {args.seed}")
@@ -130,6 +143,24 @@ def _run_train(args: argparse.Namespace) -> int:
         print(f"  Q constraints: {config.q.constraints} of {agent.q_constraints_available_}")
     print(f"wrote {path}")
     return 0
+
+
+def _selected(env, seed: int, tries: int) -> Any:
+    """The agent `selection.select` keeps among the candidates, its choice printed."""
+    from aipol_mj.aipol import selection
+
+    names = list(selection.candidates())
+    chosen = selection.select(list(selection.candidates().values()), env, seed=seed,
+                              tries=tries)
+    print(f"{'candidate':<20} {'fit seed':>10} {'score':>6} {'near':>5} {'first near':>10}")
+    for index, fit_seed, result in chosen.scores:
+        if isinstance(result, str):
+            print(f"{names[index]:<20} {fit_seed:>10} cannot fit: {result.split(':')[0]}")
+        else:
+            print(f"{names[index]:<20} {fit_seed:>10} {result.score:6.3f} {result.near:5.2f} "
+                  f"{result.first_near:10.0f}")
+    print(f"chosen: {names[chosen.index]} (fit seed {chosen.seed})")
+    return chosen.agent
 
 
 def _write_json(path: Path, document: dict) -> None:
