@@ -36,6 +36,8 @@ from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
 EXPERIMENT = "selection"
+#: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
+RADII = (0.05, 0.1, 0.2, 0.3)
 TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
          "point_mass/easy", "reacher/easy", "ball_in_cup/catch")
 
@@ -44,7 +46,13 @@ def run(job: dict, seed: int) -> dict:
     """One run: ``job`` holds task, candidate, criterion (GoalCriterion's fields)."""
     from aipol_mj import suite
     from aipol_mj.aipol import AIPoL
-    from aipol_mj.aipol.selection import GoalCriterion, candidates, derived, goal_score
+    from aipol_mj.aipol.selection import (
+        GoalCriterion,
+        candidates,
+        derived,
+        goal_score,
+        proximity,
+    )
     from aipol_mj.experiments.evaluation import run_episode
 
     domain, task = job["task"].split("/")
@@ -64,6 +72,9 @@ def run(job: dict, seed: int) -> dict:
     record.update(seed=seed, train_s=trained - started, score=score.score, near=score.near,
                   first_near=score.first_near, score_model_steps=score.model_steps,
                   score_s=score.seconds)
+    for radius in RADII:  # the same episodes scored for other neighbourhoods
+        record[f"score_r{radius}"], record[f"near_r{radius}"], _ = proximity(
+            score.distances, radius)
     return record
 
 
@@ -71,14 +82,18 @@ def screen(args: argparse.Namespace) -> None:
     from aipol_mj.aipol.selection import candidates
     from aipol_mj.experiments.sweep import Experiment, run_sweep
 
-    criterion = dict(episodes=args.episodes, steps=args.score_steps, radius=args.radius)
-    grid = [dict(task=task, candidate=name, criterion=criterion)
+    grid = [dict(task=task, candidate=name, criterion=criterion(args))
             for task in args.task for name in (args.candidates or candidates())]
     experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
     print(report, flush=True)
     for line in report.errors:
         print(line, flush=True)
+
+
+def criterion(args: argparse.Namespace) -> dict:
+    """The GoalCriterion fields of the arguments (--score-steps 0: the whole episode)."""
+    return dict(episodes=args.episodes, steps=args.score_steps or None, radius=args.radius)
 
 
 def stored(path: Path) -> list[dict]:
@@ -126,7 +141,13 @@ def own_recipe_names(task: str) -> set[str]:
 
 
 def table(args: argparse.Namespace) -> None:
-    runs = [r for r in stored(args.store) if not args.task or r["task"] in args.task]
+    runs = [r for r in stored(args.store) if (not args.task or r["task"] in args.task)
+            and r["criterion"] == criterion(args)]
+    if args.score_radius is not None:  # the same episodes, ranked for another neighbourhood
+        for r in runs:
+            if "error" not in r:
+                r["score"], r["near"] = r[f"score_r{args.score_radius}"], r[
+                    f"near_r{args.score_radius}"]
     by_task = defaultdict(list)
     for r in runs:
         by_task[r["task"]].append(r)
@@ -182,8 +203,10 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", default="0-2", help="e.g. 0-9 or 1000-1009,5")
     parser.add_argument("--episodes", type=int, default=2, help="the criterion's episodes")
     parser.add_argument("--score-steps", type=int, default=300,
-                        help="the criterion's steps per episode")
+                        help="the criterion's steps per episode (0: the whole episode)")
     parser.add_argument("--radius", type=float, default=0.1, help="the criterion's radius")
+    parser.add_argument("--score-radius", type=float, default=None, choices=RADII,
+                        help="table: rank by the score for this radius instead")
     parser.add_argument("--tries", type=int, default=1, help="table: best of k seeds")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--store", type=Path, default=Path("runs/selection.sqlite"))

@@ -69,6 +69,8 @@ class GoalScore:
       first_near: The first step within ``radius`` (the episode's length if never).
       model_steps: Control steps the episodes and their decisions simulated in the model.
       seconds: Wall time of the episodes.
+      distances: Each episode's distance to the goal at each step (`goal_distances`; an
+        episode that ended at the goal padded with zeros to its length).
     """
 
     score: float
@@ -76,6 +78,8 @@ class GoalScore:
     first_near: float
     model_steps: int
     seconds: float
+    distances: tuple[np.ndarray, ...] = dataclasses.field(repr=False, compare=False,
+                                                          default=())
 
 
 def goal_distances(agent: AIPoL, observations: np.ndarray) -> np.ndarray:
@@ -103,7 +107,7 @@ def goal_score(
     simulated_before = model.predicted_steps if model is not None else 0
     started = time.perf_counter()
     seeds = np.random.SeedSequence(seed).generate_state(criterion.episodes)
-    scores, nears, firsts, played = [], [], [], 0
+    distances, played = [], 0
     for episode_seed in seeds:
         observations, reached = _play(agent, env, int(episode_seed), criterion.steps)
         played += len(observations) - 1
@@ -111,13 +115,23 @@ def goal_score(
         if reached:  # the task ended at its goal: the rest of the episode counts as there
             length = criterion.steps or len(gaps)
             gaps = np.concatenate([gaps, np.zeros(max(length - len(gaps), 0))])
-        near = gaps <= criterion.radius
-        scores.append(float(np.mean(np.exp(-0.5 * (gaps / criterion.radius) ** 2))))
+        distances.append(gaps)
+    simulated = (model.predicted_steps if model is not None else 0) - simulated_before
+    score, near, first_near = proximity(distances, criterion.radius)
+    return GoalScore(score, near, first_near, int(simulated + played),
+                     time.perf_counter() - started, tuple(distances))
+
+
+def proximity(distances: Sequence[np.ndarray], radius: float) -> tuple[float, float, float]:
+    """(score, near, first_near) of `GoalScore` from each episode's goal distances per step,
+    for the neighbourhood ``radius``."""
+    scores, nears, firsts = [], [], []
+    for gaps in distances:
+        near = gaps <= radius
+        scores.append(float(np.mean(np.exp(-0.5 * (gaps / radius) ** 2))))
         nears.append(float(near.mean()))
         firsts.append(float(np.argmax(near)) if near.any() else float(len(near)))
-    simulated = (model.predicted_steps if model is not None else 0) - simulated_before
-    return GoalScore(float(np.mean(scores)), float(np.mean(nears)), float(np.mean(firsts)),
-                     int(simulated + played), time.perf_counter() - started)
+    return float(np.mean(scores)), float(np.mean(nears)), float(np.mean(firsts))
 
 
 def _play(agent: AIPoL, env: control.Environment, seed: int,
