@@ -36,6 +36,8 @@ from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
 EXPERIMENT = "selection"
+#: The candidate name of a run of the selection itself (`run_selected`).
+SELECT = "select"
 #: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
 RADII = (0.05, 0.1, 0.2, 0.3)
 TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
@@ -57,6 +59,8 @@ def run(job: dict, seed: int) -> dict:
 
     domain, task = job["task"].split("/")
     env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
+    if job["candidate"] == SELECT:
+        return run_selected(env, job, seed)
     config = derived(candidates()[job["candidate"]], env)
     started = time.perf_counter()
     try:
@@ -78,12 +82,37 @@ def run(job: dict, seed: int) -> dict:
     return record
 
 
+def run_selected(env, job: dict, seed: int) -> dict:
+    """The selection itself (`selection.select` over every candidate, ``job['tries']`` fits
+    each), then the chosen agent's episode from the task's own start for ``seed``."""
+    from aipol_mj.aipol.selection import GoalCriterion, candidates, select
+    from aipol_mj.experiments.evaluation import run_episode
+
+    names = list(candidates())
+    started = time.perf_counter()
+    chosen = select(list(candidates().values()), env, seed=seed, tries=job["tries"],
+                    criterion=GoalCriterion(**job["criterion"]))
+    selected = time.perf_counter() - started
+    cpu = time.process_time()
+    record = run_episode(chosen.agent, env, seed)
+    record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
+    fitted = [(names[i], r) for i, _, r in chosen.scores if not isinstance(r, str)]
+    record.update(
+        seed=seed, chosen=names[chosen.index], select_s=selected, fit_s=chosen.fit_seconds,
+        scores={name: r.score for name, r in fitted},
+        select_model_steps=sum(r.model_steps for _, r in fitted),
+    )
+    return record
+
+
 def screen(args: argparse.Namespace) -> None:
     from aipol_mj.aipol.selection import candidates
     from aipol_mj.experiments.sweep import Experiment, run_sweep
 
+    names = args.candidates or candidates()
     grid = [dict(task=task, candidate=name, criterion=criterion(args))
-            for task in args.task for name in (args.candidates or candidates())]
+            | ({"tries": args.tries} if name == SELECT else {})
+            for task in args.task for name in names]
     experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
     print(report, flush=True)
@@ -143,6 +172,8 @@ def own_recipe_names(task: str) -> set[str]:
 def table(args: argparse.Namespace) -> None:
     runs = [r for r in stored(args.store) if (not args.task or r["task"] in args.task)
             and r["criterion"] == criterion(args)]
+    selected = [r for r in runs if r["candidate"] == SELECT]
+    runs = [r for r in runs if r["candidate"] != SELECT]
     if args.score_radius is not None:  # the same episodes, ranked for another neighbourhood
         for r in runs:
             if "error" not in r:
@@ -179,6 +210,15 @@ def table(args: argparse.Namespace) -> None:
         print(f"  Spearman(score, return) over {len(ok)} runs: {spearman(x, y):.2f}; chosen "
               f"(best of {args.tries} per candidate): mean return {np.mean(chosen):.1f} over "
               f"{len(chosen)}; own recipe left out: {np.mean(held_out):.1f}")
+    for task in sorted({r["task"] for r in selected}):
+        rs = sorted((r for r in selected if r["task"] == task), key=lambda r: r["seed"])
+        returns = np.array([r["return"] for r in rs])
+        print(f"\n{task}: the selection, seeds {rs[0]['seed']}-{rs[-1]['seed']} ({len(rs)}): "
+              f"mean return {returns.mean():.1f}, median {np.median(returns):.1f}, min "
+              f"{returns.min():.1f}; chosen {sorted({r['chosen'] for r in rs})}; selection "
+              f"{np.median([r['select_s'] for r in rs]):.0f} s (fits "
+              f"{np.median([r['fit_s'] for r in rs]):.1f} s), "
+              f"{np.median([r['select_model_steps'] for r in rs]):.2g} model steps")
     if every_x:
         pooled = spearman(np.concatenate(every_x), np.concatenate(every_y))
         within = np.nanmean([spearman(x, y) for x, y in zip(every_x, every_y, strict=True)])
@@ -207,7 +247,8 @@ def main(argv=None) -> int:
     parser.add_argument("--radius", type=float, default=0.1, help="the criterion's radius")
     parser.add_argument("--score-radius", type=float, default=None, choices=RADII,
                         help="table: rank by the score for this radius instead")
-    parser.add_argument("--tries", type=int, default=1, help="table: best of k seeds")
+    parser.add_argument("--tries", type=int, default=1,
+                        help="table: best of k seeds; run --candidates select: fits each")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--store", type=Path, default=Path("runs/selection.sqlite"))
     parser.add_argument("--jsonl", type=Path, default=Path("docs/selection_runs.jsonl"))
