@@ -23,6 +23,7 @@ blocks of k seeds of each candidate (a best-of-k refit).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -110,8 +111,13 @@ def screen(args: argparse.Namespace) -> None:
     from aipol_mj.experiments.sweep import Experiment, run_sweep
 
     names = args.candidates or candidates()
+    # A run is keyed by what it fits, so that a recipe changed later is a new run: the
+    # candidate's config, or the whole candidate set's fingerprint for the selection.
+    every = {name: config.to_dict() for name, config in candidates().items()}
+    fingerprint = hashlib.sha256(json.dumps(every, sort_keys=True).encode()).hexdigest()[:16]
     grid = [dict(task=task, candidate=name, criterion=criterion(args))
-            | ({"tries": args.tries} if name == SELECT else {})
+            | ({"tries": args.tries, "candidates": fingerprint} if name == SELECT
+               else {"config": every[name]})
             for task in args.task for name in names]
     experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
