@@ -62,7 +62,10 @@ def run(job: dict, seed: int) -> dict:
     env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
     if job["candidate"] == SELECT:
         return run_selected(env, job, seed)
-    config = derived(candidates()[job["candidate"]], env)
+    from aipol_mj.aipol import AIPoLConfig
+
+    config = derived(AIPoLConfig.from_dict(job["config"]) if "config" in job
+                     else candidates()[job["candidate"]], env)
     started = time.perf_counter()
     try:
         agent = AIPoL(config).fit(env, seed=seed)
