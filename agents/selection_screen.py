@@ -222,11 +222,15 @@ def table(args: argparse.Namespace) -> None:
     for task in sorted({r["task"] for r in selected}):
         rs = sorted((r for r in selected if r["task"] == task), key=lambda r: r["seed"])
         returns = np.array([r["return"] for r in rs])
+        own = [r["train_s"] for r in runs if r["task"] == task and "error" not in r
+               and r["candidate"] in own_recipe_names(task)]
+        ratio = np.median([r["select_s"] for r in rs]) / np.median(own) if own else np.nan
         print(f"\n{task}: the selection, seeds {rs[0]['seed']}-{rs[-1]['seed']} ({len(rs)}): "
               f"mean return {returns.mean():.1f}, median {np.median(returns):.1f}, min "
               f"{returns.min():.1f}; chosen {sorted({r['chosen'] for r in rs})}; selection "
               f"{np.median([r['select_s'] for r in rs]):.0f} s (fits "
-              f"{np.median([r['fit_s'] for r in rs]):.1f} s), "
+              f"{np.median([r['fit_s'] for r in rs]):.1f} s; {ratio:.0f} x the own recipe's "
+              "training), "
               f"{np.median([r['select_model_steps'] for r in rs]):.2g} model steps")
     if every_x:
         pooled = spearman(np.concatenate(every_x), np.concatenate(every_y))
