@@ -42,7 +42,7 @@ SELECT = "select"
 #: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
 RADII = (0.05, 0.1, 0.2, 0.3)
 TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
-         "point_mass/easy", "reacher/easy", "ball_in_cup/catch")
+         "point_mass/easy", "reacher/easy", "reacher/hard", "ball_in_cup/catch")
 
 
 def run(job: dict, seed: int) -> dict:
