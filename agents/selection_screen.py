@@ -39,6 +39,9 @@ from aipol_mj.scripts import parse_seeds
 EXPERIMENT = "selection"
 #: The candidate name of a run of the selection itself (`run_selected`).
 SELECT = "select"
+#: The fingerprint of the first candidate set (before the goal tasks' second round), whose
+#: first selection runs were stored before the key held it.
+FIRST_SET = "5832dce8e2969023"
 #: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
 RADII = (0.05, 0.1, 0.2, 0.3)
 TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
@@ -219,15 +222,20 @@ def table(args: argparse.Namespace) -> None:
         print(f"  Spearman(score, return) over {len(ok)} runs: {spearman(x, y):.2f}; chosen "
               f"(best of {args.tries} per candidate): mean return {np.mean(chosen):.1f} over "
               f"{len(chosen)}; own recipe left out: {np.mean(held_out):.1f}")
-    for task in sorted({r["task"] for r in selected}):
-        rs = sorted((r for r in selected if r["task"] == task), key=lambda r: r["seed"])
+    for r in selected:  # runs stored before the key held the set: the first set's
+        r.setdefault("candidates", FIRST_SET)
+    sets = {(r["task"], r["candidates"]): None for r in selected}
+    for task, fingerprint in sorted(sets):
+        rs = sorted((r for r in selected if r["task"] == task
+                     and r["candidates"] == fingerprint), key=lambda r: r["seed"])
         returns = np.array([r["return"] for r in rs])
         own = [r["train_s"] for r in runs if r["task"] == task and "error" not in r
                and r["candidate"] in own_recipe_names(task)]
         ratio = np.median([r["select_s"] for r in rs]) / np.median(own) if own else np.nan
-        print(f"\n{task}: the selection, seeds {rs[0]['seed']}-{rs[-1]['seed']} ({len(rs)}): "
-              f"mean return {returns.mean():.1f}, median {np.median(returns):.1f}, min "
-              f"{returns.min():.1f}; chosen {sorted({r['chosen'] for r in rs})}; selection "
+        seeds = ",".join(str(r["seed"]) for r in rs)
+        print(f"\n{task}: the selection (candidate set {fingerprint}), seeds {seeds} "
+              f"({len(rs)}): mean return {returns.mean():.1f}, median {np.median(returns):.1f}, "
+              f"min {returns.min():.1f}; chosen {sorted({r['chosen'] for r in rs})}; selection "
               f"{np.median([r['select_s'] for r in rs]):.0f} s (fits "
               f"{np.median([r['fit_s'] for r in rs]):.1f} s; {ratio:.0f} x the own recipe's "
               "training), "
