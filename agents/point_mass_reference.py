@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
 GAINS = [(k, c) for k in (20, 50, 100, 300) for c in (0.0, 1.0, 3.0, 10.0)]
@@ -32,7 +33,8 @@ def episode_return(seed: int, k: float, c: float) -> float:
     return total
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     best = []
     for seed in parse_seeds(argv[0] if argv else "3000-3009"):
         returns = [episode_return(seed, k, c) for k, c in GAINS]
@@ -43,4 +45,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(run_script(main))

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 
+from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
 
@@ -48,16 +50,17 @@ def peak(task: str, variant: str, seed: int) -> str:
             f"{distances[-1]:.3f} m; U's peak at to_target ({x[best]:.3f}, {y[best]:.3f})")
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 3:
         print(__doc__)
         return 2
     warnings.filterwarnings("ignore", module="aipol_mj")
-    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    sys.path.insert(0, str(Path(__file__).parent))
     for seed in parse_seeds(argv[2]):
         print(peak(argv[0], argv[1], seed), flush=True)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(run_script(main))
