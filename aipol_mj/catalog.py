@@ -36,6 +36,9 @@ _BICYCLE_NAMES = ("steer_left", "steer_right", "lean_left", "lean_right", "neutr
 _UNIT, _LIGHT = ((-1.0,), (0.0,), (1.0,)), ((-0.3,), (0.0,), (0.3,))
 #: {-1, 0, 1} for each of two actuators, every combination.
 _TWO = tuple((a, b) for a in (-1.0, 0.0, 1.0) for b in (-1.0, 0.0, 1.0))
+# The reacher's recipe: five torque levels per joint, every pair.
+_FIVE_LEVELS = (-1.0, -0.3, 0.0, 0.3, 1.0)
+_TWO_FINE = tuple((a, b) for a in _FIVE_LEVELS for b in _FIVE_LEVELS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,8 +102,8 @@ TASKS: tuple[TaskEntry, ...] = (
     _dm("cartpole", "swingup_sparse", _UNIT, 0.01),
     _dm("acrobot", "swingup_sparse", _UNIT, 0.01),
     _dm("point_mass", "easy", _TWO, 0.02),
-    _dm("reacher", "easy", _TWO, 0.02),
-    _dm("reacher", "hard", _TWO, 0.02),
+    _dm("reacher", "easy", _TWO_FINE, 0.02),
+    _dm("reacher", "hard", _TWO_FINE, 0.02),
     _dm("ball_in_cup", "catch", _TWO, 0.02),
 )
 #: The tasks of each domain, in the order of `TASKS`.

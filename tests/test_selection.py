@@ -93,7 +93,8 @@ def test_select_says_why_when_no_config_fits(point_mass):
 
 
 def test_mirrors_are_derived_off_where_the_task_declares_no_symmetry(point_mass):
-    reacher = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0})
+    reacher = suite.load("dm_control/reacher", "easy", task_kwargs={"random": 0},
+                         symmetries=())
     mirrored = AIPoLConfig.from_record(_SMALL)
     assert derived(mirrored, point_mass) == mirrored
     assert derived(mirrored, reacher).cd.mirror is False
