@@ -185,7 +185,10 @@ def table(args: argparse.Namespace) -> None:
     runs = [r for r in stored(args.store) if (not args.task or r["task"] in args.task)
             and r["criterion"] == criterion(args)]
     selected = [r for r in runs if r["candidate"] == SELECT]
-    runs = [r for r in runs if r["candidate"] != SELECT]
+    confirming = {r["seed"] for r in selected}
+    own_runs = [r for r in runs if r["candidate"] != SELECT and r["seed"] in confirming]
+    # The screen's tables: the runs on seeds no selection was confirmed on.
+    runs = [r for r in runs if r["candidate"] != SELECT and r["seed"] not in confirming]
     if args.score_radius is not None:  # the same episodes, ranked for another neighbourhood
         for r in runs:
             if "error" not in r:
@@ -229,9 +232,13 @@ def table(args: argparse.Namespace) -> None:
         rs = sorted((r for r in selected if r["task"] == task
                      and r["candidates"] == fingerprint), key=lambda r: r["seed"])
         returns = np.array([r["return"] for r in rs])
-        own = [r["train_s"] for r in runs if r["task"] == task and "error" not in r
-               and r["candidate"] in own_recipe_names(task)]
-        ratio = np.median([r["select_s"] for r in rs]) / np.median(own) if own else np.nan
+        seeds_run = {r["seed"] for r in rs}
+        own = [r for r in own_runs if r["task"] == task and "error" not in r
+               and r["candidate"] in own_recipe_names(task) and r["seed"] in seeds_run]
+        ratio = (np.median([r["select_s"] for r in rs]) / np.median([r["train_s"] for r in own])
+                 if own else np.nan)
+        mine = (f"; the own recipe on {len(own)} of those seeds: mean return "
+                f"{np.mean([r['return'] for r in own]):.1f}" if own else "")
         seeds = ",".join(str(r["seed"]) for r in rs)
         print(f"\n{task}: the selection (candidate set {fingerprint}), seeds {seeds} "
               f"({len(rs)}): mean return {returns.mean():.1f}, median {np.median(returns):.1f}, "
@@ -239,7 +246,7 @@ def table(args: argparse.Namespace) -> None:
               f"{np.median([r['select_s'] for r in rs]):.0f} s (fits "
               f"{np.median([r['fit_s'] for r in rs]):.1f} s; {ratio:.0f} x the own recipe's "
               "training), "
-              f"{np.median([r['select_model_steps'] for r in rs]):.2g} model steps")
+              f"{np.median([r['select_model_steps'] for r in rs]):.2g} model steps{mine}")
     if every_x:
         pooled = spearman(np.concatenate(every_x), np.concatenate(every_y))
         within = np.nanmean([spearman(x, y) for x, y in zip(every_x, every_y, strict=True)])
