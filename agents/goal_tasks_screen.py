@@ -226,15 +226,9 @@ def screen(args: argparse.Namespace) -> None:
 
 
 def stored(path: Path) -> list[dict]:
-    from aipol_mj.experiments.store import ResultStore
+    from aipol_mj.experiments.store import finished_runs
 
-    if not path.exists():
-        return []
-    with ResultStore(path) as store:
-        out = []
-        for record in store.records(EXPERIMENT, status="finished"):
-            out.append({**dict(record.result), **record.config, "seed": record.seed})
-        return out
+    return finished_runs(path, EXPERIMENT)
 
 
 def table(args: argparse.Namespace, only=None) -> None:
@@ -278,10 +272,9 @@ def export(args: argparse.Namespace) -> None:
     merged.update({_run_key(r): r for r in stored(args.store)})
     records = sorted(merged.values(), key=lambda r: (r["task"], r["variant"], r["control"],
                                                      r["seed"]))
-    args.jsonl.parent.mkdir(parents=True, exist_ok=True)
-    with args.jsonl.open("w") as out:
-        for r in records:
-            out.write(json.dumps(r, sort_keys=True) + "\n")
+    from aipol_mj.experiments.store import write_jsonl
+
+    write_jsonl(records, args.jsonl)
     print(f"wrote {len(records)} runs to {args.jsonl}")
 
 

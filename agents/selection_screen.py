@@ -138,13 +138,9 @@ def criterion(args: argparse.Namespace) -> dict:
 
 
 def stored(path: Path) -> list[dict]:
-    from aipol_mj.experiments.store import ResultStore
+    from aipol_mj.experiments.store import finished_runs
 
-    if not path.exists():
-        return []
-    with ResultStore(path) as store:
-        return [{**dict(record.result), **record.config, "seed": record.seed}
-                for record in store.records(EXPERIMENT, status="finished")]
+    return finished_runs(path, EXPERIMENT)
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
@@ -255,10 +251,9 @@ def table(args: argparse.Namespace) -> None:
 
 def export(args: argparse.Namespace) -> None:
     records = sorted(stored(args.store), key=lambda r: (r["task"], r["candidate"], r["seed"]))
-    args.jsonl.parent.mkdir(parents=True, exist_ok=True)
-    with args.jsonl.open("w") as out:
-        for r in records:
-            out.write(json.dumps(r, sort_keys=True) + "\n")
+    from aipol_mj.experiments.store import write_jsonl
+
+    write_jsonl(records, args.jsonl)
     print(f"wrote {len(records)} runs to {args.jsonl}")
 
 

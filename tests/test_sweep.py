@@ -267,3 +267,20 @@ def test_the_report_counts_one_run_in_the_singular():
 
     assert str(SweepReport(executed=1)).startswith("1 run executed")
     assert str(SweepReport(executed=2, skipped=1)).startswith("2 runs executed")
+
+
+def test_finished_runs_flatten_a_store_and_write_jsonl_keeps_them(tmp_path):
+    import json
+
+    from aipol_mj.experiments.store import finished_runs, write_jsonl
+
+    db = tmp_path / "sweep.sqlite"
+    assert finished_runs(db, "flaky") == []  # no store yet: no run, and none made
+    assert not db.exists()
+    run_sweep(Experiment("flaky", flaky_run, [{"x": 5}], seeds=[0, 1, 2]), db, workers=1,
+              progress=False)
+    runs = finished_runs(db, "flaky")
+    assert sorted((r["seed"], r["x"]) for r in runs) == [(0, 5), (2, 5)]  # seed 1 failed
+    path = tmp_path / "deep" / "runs.jsonl"
+    write_jsonl(runs, path)
+    assert [json.loads(line) for line in path.read_text().splitlines()] == runs

@@ -420,3 +420,22 @@ class ResultStore:
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+
+def finished_runs(path: str | os.PathLike, experiment: str) -> list[dict[str, Any]]:
+    """Every finished run of ``experiment`` in the store at ``path`` as one flat dict (its
+    result, then its config's fields and its seed); none if there is no store there yet."""
+    if not Path(path).exists():
+        return []
+    with ResultStore(path) as store:
+        return [{**dict(record.result), **record.config, "seed": record.seed}
+                for record in store.records(experiment, status="finished")]
+
+
+def write_jsonl(records: list[dict[str, Any]], path: str | os.PathLike) -> None:
+    """``records`` as one JSON object a line (keys sorted) at ``path``, its folder made."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as out:
+        for record in records:
+            out.write(json.dumps(record, sort_keys=True) + "\n")
