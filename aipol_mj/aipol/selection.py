@@ -140,6 +140,7 @@ def _play(agent: AIPoL, env: control.Environment, seed: int,
     the reward is not read."""
     seed_task(env, seed)
     time_step = env.reset()
+    agent.begin_episode()  # nothing kept from the last episode (pi_Q's committed action)
     observations = [flat_observation(env)]
     while not time_step.last() and (steps is None or len(observations) <= steps):
         time_step = env.step(agent.actions_[agent.act_now()])
