@@ -16,7 +16,6 @@ that reached it as at the goal. The reward is never read.
 from __future__ import annotations
 
 import dataclasses
-import numbers
 import time
 from collections.abc import Sequence
 
@@ -26,14 +25,12 @@ from dm_control.rl import control
 from aipol_mj.aipol.agent import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
 from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
+from aipol_mj.params import Integer
 from aipol_mj.suite import protocol
 from aipol_mj.suite.environment import dm_environment, flat_observation, seed_task
 from aipol_mj.validation import validate_number
 
-
-def _check_count(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
+_COUNT = Integer(1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,9 +50,9 @@ class GoalCriterion:
     radius: float = 0.1
 
     def __post_init__(self) -> None:
-        _check_count("episodes", self.episodes)
+        _COUNT.check("episodes", self.episodes)
         if self.steps is not None:
-            _check_count("steps", self.steps)
+            _COUNT.check("steps", self.steps)
         validate_number("radius", self.radius, 0.0, 1.0, low_open=True)
 
 
@@ -209,7 +206,7 @@ def select(
     configs = list(configs)
     if not configs or not all(isinstance(config, AIPoLConfig) for config in configs):
         raise ValueError("configs must be a non-empty sequence of AIPoLConfig.")
-    _check_count("tries", tries)
+    _COUNT.check("tries", tries)
     env = dm_environment(env)
     fit_seeds = np.random.SeedSequence(seed).generate_state(len(configs) * tries + 1)
     score_seed = int(fit_seeds[-1])

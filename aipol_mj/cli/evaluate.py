@@ -149,9 +149,9 @@ def _selected(env, seed: int, tries: int) -> Any:
     """The agent `selection.select` keeps among the candidates, its choice printed."""
     from aipol_mj.aipol import selection
 
-    names = list(selection.candidates())
-    chosen = selection.select(list(selection.candidates().values()), env, seed=seed,
-                              tries=tries)
+    candidates = selection.candidates()
+    names = list(candidates)
+    chosen = selection.select(list(candidates.values()), env, seed=seed, tries=tries)
     print(f"{'candidate':<20} {'fit seed':>10} {'score':>6} {'near':>5} {'first near':>10}")
     for index, fit_seed, result in chosen.scores:
         if isinstance(result, str):
