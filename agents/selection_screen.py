@@ -42,33 +42,50 @@ SELECT = "select"
 #: The fingerprint of the first candidate set (before the goal tasks' second round), whose
 #: first selection runs were stored before the key held it.
 FIRST_SET = "5832dce8e2969023"
+#: The settling rule's key in a selection run (`selection.settled` and the cost order as
+#: this commit has them), so that runs of an earlier rule stay apart.
+SETTLE = "last quarter within r, rise <= r/10; 20 model steps per CD state"
 #: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
 RADII = (0.05, 0.1, 0.2, 0.3)
-TASKS = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
-         "point_mass/easy", "reacher/easy", "reacher/hard", "ball_in_cup/catch")
+#: The candidate name of the task's own screened recipe (`AIPoLConfig.for_domain`, with the
+#: task's arguments and their task rules).
+RECIPE = "recipe"
+DM_CONTROL = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
+              "point_mass/easy", "reacher/easy", "reacher/hard", "ball_in_cup/catch")
+#: The suite's own tasks: (domain, task, task arguments) of each name.
+SUITE = {
+    "suite/mountain_car": ("mountain_car", "climb", {}),
+    "suite/mountain_car/frictionless": ("mountain_car", "climb", {"friction": 0.0}),
+    "suite/pendulum": ("pendulum", "swingup", {}),
+    "suite/bicycle": ("bicycle", "balance", {}),
+}
+TASKS = (*DM_CONTROL, *SUITE)
+
+
+def load_task(name: str, seed: int):
+    """The env of a task name of `TASKS` seeded by ``seed``, and its recipe's config."""
+    from aipol_mj import suite
+    from aipol_mj.aipol import AIPoLConfig
+
+    if name in SUITE:
+        domain, task, kwargs = SUITE[name]
+        env = suite.load(domain, task, task_kwargs={**kwargs, "random": seed})
+        return env, AIPoLConfig.for_domain(domain, task_kwargs=kwargs)
+    domain, task = name.split("/")
+    env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
+    return env, AIPoLConfig.for_domain(f"dm_control/{domain}", task=task)
 
 
 def run(job: dict, seed: int) -> dict:
     """One run: ``job`` holds task, candidate, criterion (GoalCriterion's fields)."""
-    from aipol_mj import suite
-    from aipol_mj.aipol import AIPoL
-    from aipol_mj.aipol.selection import (
-        GoalCriterion,
-        candidates,
-        derived,
-        goal_score,
-        proximity,
-    )
+    from aipol_mj.aipol import AIPoL, AIPoLConfig
+    from aipol_mj.aipol.selection import GoalCriterion, derived, goal_score, proximity
     from aipol_mj.experiments.evaluation import run_episode
 
-    domain, task = job["task"].split("/")
-    env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
+    env, recipe = load_task(job["task"], seed)
     if job["candidate"] == SELECT:
         return run_selected(env, job, seed)
-    from aipol_mj.aipol import AIPoLConfig
-
-    config = derived(AIPoLConfig.from_dict(job["config"]) if "config" in job
-                     else candidates()[job["candidate"]], env)
+    config = derived(AIPoLConfig.from_dict(job["config"]), env)
     started = time.perf_counter()
     try:
         agent = AIPoL(config).fit(env, seed=seed)
@@ -78,7 +95,7 @@ def run(job: dict, seed: int) -> dict:
     score_seed = int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
     score = goal_score(agent, env, GoalCriterion(**job["criterion"]), score_seed)
     cpu = time.process_time()
-    record = run_episode(agent, env, seed)
+    record = run_episode(agent, env, seed, max_steps=job.get("max_steps"))
     record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
     record.update(seed=seed, train_s=trained - started, score=score.score, near=score.near,
                   first_near=score.first_near, score_model_steps=score.model_steps,
@@ -98,18 +115,36 @@ def run_selected(env, job: dict, seed: int) -> dict:
     names = list(candidates())
     started = time.perf_counter()
     chosen = select(list(candidates().values()), env, seed=seed, tries=job["tries"],
-                    criterion=GoalCriterion(**job["criterion"]))
+                    criterion=GoalCriterion(**job["criterion"]),
+                    settle=bool(job.get("settle", False)))
     selected = time.perf_counter() - started
     cpu = time.process_time()
-    record = run_episode(chosen.agent, env, seed)
+    record = run_episode(chosen.agent, env, seed, max_steps=job.get("max_steps"))
     record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
     fitted = [(names[i], r) for i, _, r in chosen.scores if not isinstance(r, str)]
     record.update(
         seed=seed, chosen=names[chosen.index], select_s=selected, fit_s=chosen.fit_seconds,
+        tried=[names[i] for i, _, _ in chosen.scores],
         scores={name: r.score for name, r in fitted},
         select_model_steps=sum(r.model_steps for _, r in fitted),
     )
+    if job.get("controls"):
+        record.update(controls(chosen.agent, env, seed, job.get("max_steps")))
     return record
+
+
+def controls(agent, env, seed: int, max_steps: int | None) -> dict:
+    """The chosen agent's planner on a constant U, ties to the neutral action and at random:
+    each one's return, success and steps to the goal on the same start."""
+    from aipol_mj.experiments.evaluation import constant_pseudo_value, run_episode
+
+    out = {}
+    for ties in ("neutral", "random"):
+        agent.set_pseudo_value(constant_pseudo_value, ties=ties, seed=seed)
+        played = run_episode(agent, env, seed, max_steps=max_steps)
+        out[f"control_{ties}"] = {key: played.get(key) for key in
+                                  ("return", "success", "steps_to_goal", "steps_balanced")}
+    return out
 
 
 def screen(args: argparse.Namespace) -> None:
@@ -121,10 +156,16 @@ def screen(args: argparse.Namespace) -> None:
     # candidate's config, or the whole candidate set's fingerprint for the selection.
     every = {name: config.to_dict() for name, config in candidates().items()}
     fingerprint = hashlib.sha256(json.dumps(every, sort_keys=True).encode()).hexdigest()[:16]
-    grid = [dict(task=task, candidate=name, criterion=criterion(args))
-            | ({"tries": args.tries, "candidates": fingerprint} if name == SELECT
-               else {"config": every[name]})
-            for task in args.task for name in names]
+    capped = {"max_steps": args.steps} if args.steps else {}
+    settle = SETTLE if args.settle else False
+    grid = []
+    for task in args.task:
+        every[RECIPE] = load_task(task, 0)[1].to_dict()
+        grid += [dict(task=task, candidate=name, criterion=criterion(args)) | capped
+                 | ({"tries": args.tries, "candidates": fingerprint, "settle": settle,
+                     "controls": args.controls} if name == SELECT
+                    else {"config": every[name]})
+                 for name in names]
     experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=args.workers, progress=False)
     print(report, flush=True)
@@ -169,12 +210,26 @@ def chosen_returns(runs: list[dict], names: list[str], tries: int) -> list[float
 
 def own_recipe_names(task: str) -> set[str]:
     """The candidates that are ``task``'s own screened recipe (whatever their name)."""
-    from aipol_mj.aipol import AIPoLConfig
     from aipol_mj.aipol.selection import candidates
 
-    domain, name = task.split("/")
-    own = AIPoLConfig.for_domain(f"dm_control/{domain}", task=name)
-    return {key for key, config in candidates().items() if config == own}
+    own = load_task(task, 0)[1]
+    return {key for key, config in candidates().items() if config == own} | {RECIPE}
+
+
+def outcome(label: str, records: list[dict]) -> str:
+    """One line of what ``records`` (episode records) returned and reached."""
+    returns = np.array([r["return"] for r in records])
+    line = (f"{label}: mean return {returns.mean():.1f}, median {np.median(returns):.1f}, "
+            f"min {returns.min():.1f} ({len(records)} runs)")
+    if any(r.get("success") is not None for r in records):
+        line += f"; success {sum(bool(r.get('success')) for r in records)}/{len(records)}"
+    steps = [r["steps_to_goal"] for r in records if r.get("steps_to_goal") is not None]
+    if steps:
+        line += f"; steps to the goal: mean {np.mean(steps):.1f}"
+    ups = [r["time_to_up"] for r in records if r.get("time_to_up") is not None]
+    if ups:
+        line += f"; time to up: mean {np.mean(ups):.2f} s"
+    return line
 
 
 def table(args: argparse.Namespace) -> None:
@@ -223,26 +278,33 @@ def table(args: argparse.Namespace) -> None:
               f"{len(chosen)}; own recipe left out: {np.mean(held_out):.1f}")
     for r in selected:  # runs stored before the key held the set: the first set's
         r.setdefault("candidates", FIRST_SET)
-    sets = {(r["task"], r["candidates"]): None for r in selected}
-    for task, fingerprint in sorted(sets):
-        rs = sorted((r for r in selected if r["task"] == task
-                     and r["candidates"] == fingerprint), key=lambda r: r["seed"])
-        returns = np.array([r["return"] for r in rs])
+        r.setdefault("settle", False)
+    sets = {(r["task"], r["candidates"], r["settle"]): None for r in selected}
+    for task, fingerprint, settle in sorted(sets):
+        rs = sorted((r for r in selected if (r["task"], r["candidates"], r["settle"])
+                     == (task, fingerprint, settle)), key=lambda r: r["seed"])
         seeds_run = {r["seed"] for r in rs}
         own = [r for r in own_runs if r["task"] == task and "error" not in r
                and r["candidate"] in own_recipe_names(task) and r["seed"] in seeds_run]
+        print(f"\n{task}: the selection (candidate set {fingerprint}, settle {settle}), seeds "
+              f"{','.join(str(r['seed']) for r in rs)}")
+        print("  " + outcome("selection", rs))
+        if own:
+            print("  " + outcome("own recipe", own))
+        for ties in ("neutral", "random"):
+            played = [r[f"control_{ties}"] for r in rs if f"control_{ties}" in r]
+            if played:
+                print("  " + outcome(f"control ({ties} ties)", played))
         ratio = (np.median([r["select_s"] for r in rs]) / np.median([r["train_s"] for r in own])
                  if own else np.nan)
-        mine = (f"; the own recipe on {len(own)} of those seeds: mean return "
-                f"{np.mean([r['return'] for r in own]):.1f}" if own else "")
-        seeds = ",".join(str(r["seed"]) for r in rs)
-        print(f"\n{task}: the selection (candidate set {fingerprint}), seeds {seeds} "
-              f"({len(rs)}): mean return {returns.mean():.1f}, median {np.median(returns):.1f}, "
-              f"min {returns.min():.1f}; chosen {sorted({r['chosen'] for r in rs})}; selection "
-              f"{np.median([r['select_s'] for r in rs]):.0f} s (fits "
-              f"{np.median([r['fit_s'] for r in rs]):.1f} s; {ratio:.0f} x the own recipe's "
-              "training), "
-              f"{np.median([r['select_model_steps'] for r in rs]):.2g} model steps{mine}")
+        counts = defaultdict(int)
+        for r in rs:
+            counts[r["chosen"]] += 1
+        print(f"  chosen {dict(sorted(counts.items()))}; tried (median) "
+              f"{np.median([len(r.get('tried', r['scores'])) for r in rs]):.0f}; selection "
+              f"{np.median([r['select_s'] for r in rs]):.1f} s (fits "
+              f"{np.median([r['fit_s'] for r in rs]):.1f} s; {ratio:.1f} x the own recipe's "
+              f"training), {np.median([r['select_model_steps'] for r in rs]):.2g} model steps")
     if every_x:
         pooled = spearman(np.concatenate(every_x), np.concatenate(every_y))
         within = np.nanmean([spearman(x, y) for x, y in zip(every_x, every_y, strict=True)])
@@ -262,16 +324,25 @@ def main(argv=None) -> int:
     parser.add_argument("command", choices=("run", "table", "export"))
     parser.add_argument("task", nargs="*", help=f"tasks: {', '.join(TASKS)}")
     parser.add_argument("--candidates", nargs="+", default=None,
-                        help="candidate names (default: every one of selection.candidates)")
+                        help="candidate names (default: every one of selection.candidates; "
+                        f"{RECIPE!r}: the task's own recipe; {SELECT!r}: the selection)")
     parser.add_argument("--seeds", default="0-2", help="e.g. 0-9 or 1000-1009,5")
-    parser.add_argument("--episodes", type=int, default=2, help="the criterion's episodes")
-    parser.add_argument("--score-steps", type=int, default=300,
+    parser.add_argument("--episodes", type=int, default=1, help="the criterion's episodes")
+    parser.add_argument("--score-steps", type=int, default=1000,
                         help="the criterion's steps per episode (0: the whole episode)")
     parser.add_argument("--radius", type=float, default=0.1, help="the criterion's radius")
     parser.add_argument("--score-radius", type=float, default=None, choices=RADII,
                         help="table: rank by the score for this radius instead")
     parser.add_argument("--tries", type=int, default=1,
                         help="table: best of k seeds; run --candidates select: fits each")
+    parser.add_argument("--settle", action=argparse.BooleanOptionalAction, default=True,
+                        help="run --candidates select: stop at the first candidate that "
+                        "settles at the goal (select's settle)")
+    parser.add_argument("--controls", action="store_true",
+                        help="run --candidates select: play the chosen planner on a constant "
+                        "U too (ties neutral and random)")
+    parser.add_argument("--steps", type=int, default=0,
+                        help="cut each scored episode to this many steps (0: the whole)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--store", type=Path, default=Path("runs/selection.sqlite"))
     parser.add_argument("--jsonl", type=Path, default=Path("docs/selection_runs.jsonl"))

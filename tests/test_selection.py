@@ -5,6 +5,7 @@ import pytest
 
 from aipol_mj import suite
 from aipol_mj.aipol import AIPoL, AIPoLConfig
+from aipol_mj.aipol.planning.options import GreedyOptions, SamplingOptions
 from aipol_mj.aipol.selection import (
     GoalCriterion,
     candidates,
@@ -12,6 +13,8 @@ from aipol_mj.aipol.selection import (
     goal_distances,
     goal_score,
     select,
+    selection_cost,
+    settled,
 )
 
 _SMALL = dict(n_cds=4, cd_length=60, cd_start="target", cd_controller="random",
@@ -69,7 +72,8 @@ def test_a_bad_criterion_is_refused_naming_what_is_valid(fields, match):
 def test_select_passes_over_a_config_that_cannot_fit_and_keeps_the_best(point_mass):
     neutral = AIPoLConfig.from_record(dict(_SMALL, cd_controller="neutral"))
     good = AIPoLConfig.from_record(_SMALL)
-    chosen = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT)
+    chosen = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT,
+                    settle=False)
     assert chosen.index == 1
     failed = [entry for entry in chosen.scores if entry[0] == 0]
     assert len(failed) == 2 and all("never leave the target" in e[2] for e in failed)
@@ -77,7 +81,8 @@ def test_select_passes_over_a_config_that_cannot_fit_and_keeps_the_best(point_ma
     assert chosen.seed == kept[1]
     assert chosen.agent.env is point_mass
     # The same seed, the same choice and the same agent.
-    again = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT)
+    again = select([neutral, good], point_mass, seed=0, tries=2, criterion=_SHORT,
+                   settle=False)
     assert again.seed == chosen.seed
     assert again.scores[2][2].score == chosen.scores[2][2].score
 
@@ -108,6 +113,64 @@ def test_the_candidates_are_the_distinct_screened_recipes():
     assert len(set(found.values())) == len(found) >= 4
     assert found["cartpole/balance"] == AIPoLConfig.for_domain("dm_control/cartpole",
                                                                task="balance")
+    for domain in ("mountain_car", "bicycle", "pendulum"):  # the suite's own recipes too
+        assert found[domain] == AIPoLConfig.for_domain(domain)
+
+
+def test_an_episode_settles_when_it_stays_near_the_goal_without_drifting():
+    radius, still = 0.1, np.full(100, 0.02)
+    falling_in = np.concatenate([np.linspace(0.5, 0.05, 70), np.full(30, 0.05)])
+    sliding_off = np.linspace(0.0, 0.09, 100)  # near throughout, but drifting away
+    late = np.concatenate([np.full(80, 0.5), np.full(20, 0.0)])  # near for its last fifth
+    noisy = 0.05 + 0.04 * np.sin(np.arange(100.0))  # jiggling about a point near the goal
+    assert settled([still, falling_in, noisy], radius) == 1.0
+    assert settled([sliding_off], radius) == 0.0
+    assert settled([late], radius) == 0.0
+    assert settled([late, still], radius, at_goal=[True, False]) == 1.0  # ended at the goal
+    assert settled([still, sliding_off], radius) == 0.5
+
+
+def test_an_episode_the_task_ends_away_from_the_goal_counts_its_rest_as_far():
+    bicycle = suite.load("bicycle", "balance", task_kwargs={"random": 0})
+    agent = AIPoL(AIPoLConfig.from_record(dict(_SMALL, tail=0))).fit(bicycle, seed=0)
+    agent.set_pseudo_value(lambda rows: np.zeros(len(rows)))  # steers nowhere: it falls
+    criterion = GoalCriterion(episodes=1, steps=2000)
+    result = goal_score(agent, bicycle, criterion, seed=0)
+    gaps = result.distances[0]
+    assert len(gaps) == criterion.steps
+    fell = int(np.argmax(gaps == 1.0))
+    assert 0 < fell < criterion.steps and np.all(gaps[fell:] == 1.0)
+    assert result.settled == 0.0 and result.score < 0.5
+
+
+def test_the_estimated_cost_grows_with_the_cds_and_the_planner():
+    small = AIPoLConfig.from_record(_SMALL)
+    criterion = GoalCriterion()
+    more_cds = small.replace_paths({"cd.n_cds": 40})
+    deeper = small.replace_paths({"planner.lookahead": 2})
+    cost = selection_cost(small, 9, criterion)
+    assert selection_cost(more_cds, 9, criterion) > cost
+    assert selection_cost(deeper, 9, criterion) > cost
+    assert selection_cost(small, 25, criterion) > cost
+    # A decision followed for two steps simulates half as much per step.
+    assert GreedyOptions(hold=2, commit=2).simulated_steps(9) == (
+        GreedyOptions(hold=2).simulated_steps(9) / 2)
+    assert SamplingOptions(replan=3).simulated_steps(3) == 2 * SamplingOptions(
+        replan=6).simulated_steps(3)
+
+
+def test_select_tries_the_cheapest_first_and_stops_once_one_settles(point_mass):
+    cheap = candidates()["point_mass/easy"]
+    dear = cheap.replace_paths({"cd.n_cds": 40, "planner.lookahead": 2})
+    criterion = GoalCriterion(episodes=2, steps=200)
+    chosen = select([dear, cheap], point_mass, seed=0, criterion=criterion)
+    assert chosen.scores[0][0] == 1  # the cheap config, though listed second, went first
+    assert chosen.scores[0][2].settled == 1.0
+    assert len(chosen.scores) == 1 and chosen.index == 1
+    every = select([dear, cheap], point_mass, seed=0, criterion=criterion, settle=False)
+    assert [entry[0] for entry in every.scores] == [1, 0]
+    # A config's fit seed is its own, whatever the order it is tried in.
+    assert every.scores[0][1] == chosen.scores[0][1]
 
 
 def test_train_select_refuses_a_config_of_its_own_before_any_fit(tmp_path):
@@ -118,3 +181,15 @@ def test_train_select_refuses_a_config_of_its_own_before_any_fit(tmp_path):
                              "--out", str(tmp_path / "a.npz"), *extra])
         assert code == 2 and "--select chooses among the candidate recipes" in err
     assert not (tmp_path / "a.npz").exists()
+
+
+def test_for_task_returns_the_chosen_fitted_agent_in_one_call(point_mass):
+    agent = AIPoL.for_task(point_mass, seed=0)
+    record = agent.selection_
+    assert record.agent is None and agent.env is point_mass
+    assert agent.config == derived(list(candidates().values())[record.index], point_mass)
+    assert record.scores[-1][0] == record.index and record.scores[-1][2].settled == 1.0
+    # A stable goal: neutral CDs from it never leave it, so that candidate is passed over.
+    assert any(isinstance(entry[2], str) for entry in record.scores)
+    again = AIPoL.for_task(point_mass, seed=0)
+    assert again.config == agent.config and again.selection_.seed == record.seed

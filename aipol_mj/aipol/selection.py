@@ -10,7 +10,14 @@ agent: a training whose U is bad scores low and is refitted rather than used.
 Closeness is read in U's own feature space (``agent.features_``: the task's feature columns,
 scaled to [0, 1] by its bounds, angles as (cos, sin)), as the distance to the nearest CD
 start over the space's diameter; a task's ``goal_reached`` counts the rest of an episode
-that reached it as at the goal. The reward is never read.
+that reached it as at the goal, and the rest of one that ended elsewhere (the bicycle fell)
+as at the far end. The reward is never read.
+
+`select` tries the candidates cheapest first (the model steps their training and their
+criterion's episodes cost, estimated: `selection_cost`) and, by default, stops at the first
+whose every episode settles at the goal: a candidate that reaches the goal and stays there
+leaves the others little to win, and the selection's cost is then about one training and
+its criterion's episodes.
 """
 
 from __future__ import annotations
@@ -24,10 +31,17 @@ from dm_control.rl import control
 
 from aipol_mj.aipol.agent import AIPoL
 from aipol_mj.aipol.config import AIPoLConfig
+from aipol_mj.aipol.recipes.defaults import DEFAULTS, recipe_values
 from aipol_mj.aipol.recipes.dm_control_defaults import DM_CONTROL_DEFAULTS
 from aipol_mj.params import Integer
 from aipol_mj.suite import protocol
-from aipol_mj.suite.environment import dm_environment, flat_observation, seed_task
+from aipol_mj.suite.environment import (
+    dm_environment,
+    episode_steps,
+    flat_observation,
+    seed_task,
+    task_actions,
+)
 from aipol_mj.validation import validate_number
 
 _COUNT = Integer(1)
@@ -45,8 +59,10 @@ class GoalCriterion:
         goal when d <= radius.
     """
 
-    episodes: int = 2
-    steps: int | None = 300
+    # One long episode rather than two of 300 steps: a cart drifting off while its pole
+    # stands stays near the goal for 300 steps and leaves it later (docs/selection.md).
+    episodes: int = 1
+    steps: int | None = 1000
     radius: float = 0.1
 
     def __post_init__(self) -> None:
@@ -64,6 +80,8 @@ class GoalScore:
       score: The mean over steps of exp(-(d / radius)^2 / 2): 1 at the goal throughout.
       near: The fraction of steps within ``radius`` of the goal.
       first_near: The first step within ``radius`` (the episode's length if never).
+      settled: The fraction of episodes that settle at the goal: within ``radius`` over
+        their last quarter and not drifting away, or ended by the task at it (`settled`).
       model_steps: Control steps the episodes and their decisions simulated in the model.
       seconds: Wall time of the episodes.
       distances: Each episode's distance to the goal at each step (`goal_distances`; an
@@ -73,6 +91,7 @@ class GoalScore:
     score: float
     near: float
     first_near: float
+    settled: float
     model_steps: int
     seconds: float
     distances: tuple[np.ndarray, ...] = dataclasses.field(repr=False, compare=False,
@@ -104,19 +123,42 @@ def goal_score(
     simulated_before = model.predicted_steps if model is not None else 0
     started = time.perf_counter()
     seeds = np.random.SeedSequence(seed).generate_state(criterion.episodes)
-    distances, played = [], 0
+    # The steps an episode plays unless the task ends it: the criterion's, or the task's limit.
+    limit = min(criterion.steps or np.inf, episode_steps(env))
+    length = int(limit) if np.isfinite(limit) else None
+    distances, at_goal, played = [], [], 0
     for episode_seed in seeds:
         observations, reached = _play(agent, env, int(episode_seed), criterion.steps)
         played += len(observations) - 1
         gaps = goal_distances(agent, observations[1:])
-        if reached:  # the task ended at its goal: the rest of the episode counts as there
-            length = criterion.steps or len(gaps)
-            gaps = np.concatenate([gaps, np.zeros(max(length - len(gaps), 0))])
+        # An episode the task ended early counts the rest at the goal if it ended there and
+        # at the far end (distance 1) if not: a fall is not a short success.
+        rest = max((length or len(gaps)) - len(gaps), 0)
+        gaps = np.concatenate([gaps, np.full(rest, 0.0 if reached else 1.0)])
         distances.append(gaps)
+        at_goal.append(reached)
     simulated = (model.predicted_steps if model is not None else 0) - simulated_before
     score, near, first_near = proximity(distances, criterion.radius)
-    return GoalScore(score, near, first_near, int(simulated + played),
-                     time.perf_counter() - started, tuple(distances))
+    return GoalScore(score, near, first_near, settled(distances, criterion.radius, at_goal),
+                     int(simulated + played), time.perf_counter() - started,
+                     tuple(distances))
+
+
+def settled(distances: Sequence[np.ndarray], radius: float,
+            at_goal: Sequence[bool] | None = None) -> float:
+    """The fraction of episodes (their goal distances per step) that the task ended at the
+    goal (``at_goal``) or that settle there: within ``radius`` at every step of their last
+    quarter, and not drifting away over it (its least-squares rise at most ``radius`` / 10:
+    a cart sliding off while its pole stands is near the goal for a while, not at it)."""
+    at_goal = [False] * len(distances) if at_goal is None else at_goal
+    out = []
+    for gaps, ended in zip(distances, at_goal, strict=True):
+        last = np.asarray(gaps[(3 * len(gaps)) // 4:], dtype=float)
+        rise = (np.polyfit(np.arange(len(last)), last, 1)[0] * (len(last) - 1)
+                if len(last) > 1 else 0.0)
+        out.append(ended or bool(len(last) and np.all(last <= radius)
+                                 and rise <= radius / 10))
+    return float(np.mean(out))
 
 
 def proximity(distances: Sequence[np.ndarray], radius: float) -> tuple[float, float, float]:
@@ -148,13 +190,17 @@ def _play(agent: AIPoL, env: control.Environment, seed: int,
 
 
 def candidates() -> dict[str, AIPoLConfig]:
-    """The declared candidate set: every distinct screened recipe of the dm_control tasks,
-    named by the first task it was screened on (``'cartpole/balance'``, ...)."""
+    """The declared candidate set: every distinct screened recipe, of the suite's domains
+    (their default tasks: ``'mountain_car'``, ``'bicycle'``, ``'pendulum'``) and of the
+    dm_control tasks (named by the first task it was screened on: ``'cartpole/balance'``)."""
+    records = {domain: recipe_values(domain) for domain in DEFAULTS}
+    records.update({f"{domain}/{task}": fields
+                    for (domain, task), fields in DM_CONTROL_DEFAULTS.items()})
     out: dict[str, AIPoLConfig] = {}
-    for (domain, task), fields in DM_CONTROL_DEFAULTS.items():
+    for name, fields in records.items():
         config = AIPoLConfig.from_record(fields)
         if config not in out.values():
-            out[f"{domain}/{task}"] = config
+            out[name] = config
     return out
 
 
@@ -177,7 +223,8 @@ class Selection:
     """What `select` chose and why.
 
     Attributes:
-      agent: The best-scoring fitted agent, bound to the env.
+      agent: The best-scoring fitted agent, bound to the env (None in the record
+        `AIPoL.for_task` keeps on the agent itself).
       index: Its candidate's index in the configs given.
       seed: The seed it was fitted with.
       scores: (candidate index, fit seed, `GoalScore`, or the fit's error message) of every
@@ -185,11 +232,36 @@ class Selection:
       fit_seconds: Wall time of all the fits.
     """
 
-    agent: AIPoL
+    agent: AIPoL | None
     index: int
     seed: int
     scores: tuple[tuple[int, int, GoalScore], ...]
     fit_seconds: float
+
+
+def acting_cost(config: AIPoLConfig, n_actions: int) -> float:
+    """Model steps ``config``'s planner simulates per control step on a task of ``n_actions``
+    actions (0 for a model-free agent, which simulates none); the near-goal agent's aside."""
+    return 0.0 if config.q is not None else config.planner.simulated_steps(n_actions)
+
+
+#: Model steps one CD state of a training is counted as: its simulation and ranking took
+#: the time of 4-7 model steps in well-conditioned fits (cartpole/balance and ball_in_cup's
+#: recipes on their tasks), and far more where long random CDs wander (the bicycle's recipe
+#: on the cart-pole: 122 s); the weight puts the large trainings late.
+RANKING_STEPS_PER_STATE = 20
+
+
+def selection_cost(config: AIPoLConfig, n_actions: int, criterion: GoalCriterion,
+                   episode_steps: float = 1000) -> float:
+    """The model steps, about, that fitting and scoring ``config`` costs on a task of
+    ``n_actions`` actions: its CD states (its CDs times their length) at
+    `RANKING_STEPS_PER_STATE` each, and its `acting_cost` over the criterion's episodes
+    (``episode_steps`` each where the criterion does not cut them)."""
+    states = config.cd.n_cds * config.cd.length
+    steps = criterion.steps or episode_steps
+    return (RANKING_STEPS_PER_STATE * states
+            + acting_cost(config, n_actions) * criterion.episodes * steps)
 
 
 def select(
@@ -198,24 +270,37 @@ def select(
     seed: int = 0,
     tries: int = 1,
     criterion: GoalCriterion = GoalCriterion(),
+    settle: bool = True,
 ) -> Selection:
     """Fits each config (`derived` for the task) ``tries`` times, seeds drawn from ``seed``,
-    on ``env`` and keeps the agent of the highest `goal_score`; no reward is read. Ties go to
-    the earlier fit; a config that cannot fit this task (its CDs never leave the goal, say)
-    is passed over with its error kept, and a ValueError lists them all if none fits."""
+    on ``env`` and keeps the agent of the highest `goal_score`; no reward is read.
+
+    The configs are tried cheapest first (`selection_cost`; ties in the order given) and,
+    with
+    ``settle``, the search stops after the first fit whose every criterion episode settles
+    at the goal (`GoalScore.settled`). Ties go to the earlier fit; a config that cannot fit
+    this task (its CDs never leave the goal, say) is passed over with its error kept, and a
+    ValueError lists them all if none fits.
+    """
     configs = list(configs)
     if not configs or not all(isinstance(config, AIPoLConfig) for config in configs):
         raise ValueError("configs must be a non-empty sequence of AIPoLConfig.")
     _COUNT.check("tries", tries)
     env = dm_environment(env)
+    # A config's fit seeds follow its index, not the order it is tried in.
     fit_seeds = np.random.SeedSequence(seed).generate_state(len(configs) * tries + 1)
     score_seed = int(fit_seeds[-1])
+    n_actions = len(task_actions(env))
+    limit = episode_steps(env)
+    costs = [selection_cost(config, n_actions, criterion, limit if np.isfinite(limit)
+                            else 1000) for config in configs]
+    order = sorted(range(len(configs)), key=costs.__getitem__)
     scores, best, fit_seconds = [], None, 0.0
-    for index, config in enumerate(configs):
+    for index in order:
         for attempt in range(tries):
             fit_seed = int(fit_seeds[index * tries + attempt])
             try:
-                agent = AIPoL(derived(config, env)).fit(env, seed=fit_seed)
+                agent = AIPoL(derived(configs[index], env)).fit(env, seed=fit_seed)
             except ValueError as error:
                 scores.append((index, fit_seed, str(error)))
                 continue
@@ -224,6 +309,12 @@ def select(
             scores.append((index, fit_seed, result))
             if best is None or result.score > best[2].score:
                 best = (index, fit_seed, result, agent)
+            if settle and result.settled == 1.0:
+                return _chosen(best, scores, fit_seconds, env)
+    return _chosen(best, scores, fit_seconds, env)
+
+
+def _chosen(best, scores: list, fit_seconds: float, env: control.Environment) -> Selection:
     if best is None:
         raise ValueError("No candidate config fits this task: " + "; ".join(
             f"candidate {index}: {error}" for index, _, error in scores))

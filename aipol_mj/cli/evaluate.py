@@ -76,9 +76,10 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="agent file to write (.npz)")
     parser.add_argument(
         "--select", type=POSITIVE, default=None, metavar="TRIES",
-        help="fit every candidate recipe (aipol_mj.aipol.selection.candidates) TRIES times "
-        "and keep the agent that a reward-free criterion scores best (played episodes' "
-        "closeness to the goal state; the reward is never read)",
+        help="fit the candidate recipes (aipol_mj.aipol.selection.candidates) TRIES times "
+        "each, cheapest first, until one settles at the goal, and keep the agent that a "
+        "reward-free criterion scores best (a played episode's closeness to the goal "
+        "state; the reward is never read)",
     )
 
 
@@ -152,14 +153,16 @@ def _selected(env, seed: int, tries: int) -> Any:
     candidates = selection.candidates()
     names = list(candidates)
     chosen = selection.select(list(candidates.values()), env, seed=seed, tries=tries)
-    print(f"{'candidate':<20} {'fit seed':>10} {'score':>6} {'near':>5} {'first near':>10}")
-    for index, fit_seed, result in chosen.scores:
+    print(f"{'candidate':<20} {'fit seed':>10} {'score':>6} {'near':>5} {'first near':>10} "
+          f"{'settled':>7}")
+    for index, fit_seed, result in chosen.scores:  # in the order tried, cheapest first
         if isinstance(result, str):
             print(f"{names[index]:<20} {fit_seed:>10} cannot fit: {result.split(':')[0]}")
         else:
             print(f"{names[index]:<20} {fit_seed:>10} {result.score:6.3f} {result.near:5.2f} "
-                  f"{result.first_near:10.0f}")
-    print(f"chosen: {names[chosen.index]} (fit seed {chosen.seed})")
+                  f"{result.first_near:10.0f} {result.settled:7.2f}")
+    print(f"chosen: {names[chosen.index]} (fit seed {chosen.seed}; {len(chosen.scores)} of "
+          f"{len(names)} candidates tried)")
     return chosen.agent
 
 

@@ -5,8 +5,10 @@ hold a config). Light: importing it loads no physics.
 
 A planner's options also answer what the config asks of any planner, without the planner:
 ``horizon()`` (the control steps its noise draws cover), ``batch(n_actions)`` (its largest
-batched rollout, for the memory estimate), ``noise_samples`` (Eq. 6's k; 0: the noise-free
-model) and ``check_task(n_actions, prefix)`` (what the task's size refuses).
+batched rollout, for the memory estimate), ``simulated_steps(n_actions)`` (the model steps
+it simulates per control step, for ordering candidates by cost), ``noise_samples`` (Eq. 6's
+k; 0: the noise-free model) and ``check_task(n_actions, prefix)`` (what the task's size
+refuses).
 """
 
 from __future__ import annotations
@@ -43,6 +45,12 @@ class PlannerOptions(StageOptions):
         """(branches, control steps each, the fields that scale them) of its largest
         batched rollout on a task of ``n_actions`` actions, noise draws aside."""
         return n_actions, self.horizon(), f"planner={type(self).__name__}"
+
+    def simulated_steps(self, n_actions: int) -> float:
+        """Model control steps simulated per control step acted, on average, on a task of
+        ``n_actions`` actions: the largest batch's branches times their steps."""
+        branches, steps, _ = self.batch(n_actions)
+        return float(branches * steps * max(self.noise_samples, 1))
 
     def check_task(self, n_actions: int, prefix: str = "") -> None:
         """A ValueError for what a task of ``n_actions`` actions refuses; none here."""
@@ -101,6 +109,9 @@ class GreedyOptions(PlannerOptions):
         shown = ", ".join(f"{name}={getattr(self, name)!r}"
                           for name in ("lookahead", "hold", "tail"))
         return n_actions ** self.lookahead, steps, shown
+
+    def simulated_steps(self, n_actions: int) -> float:
+        return super().simulated_steps(n_actions) / self.commit  # one decision per commit
 
     def check_task(self, n_actions: int, prefix: str = "") -> None:
         continuations = n_actions ** (self.lookahead - 1)
@@ -175,3 +186,7 @@ class SamplingOptions(PlannerOptions):
         shown = ", ".join(f"{name}={getattr(self, name)!r}" for name in names)
         return (1 + self.mutations + self.sequences, self.horizon(),
                 f"planner_options {shown}")
+
+    def simulated_steps(self, n_actions: int) -> float:
+        # One batch per iteration at each replan.
+        return super().simulated_steps(n_actions) * self.iterations / self.replan
