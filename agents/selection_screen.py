@@ -51,13 +51,16 @@ RADII = (0.05, 0.1, 0.2, 0.3)
 #: task's arguments and their task rules).
 RECIPE = "recipe"
 DM_CONTROL = ("cartpole/balance", "cartpole/swingup", "pendulum/swingup", "acrobot/swingup",
-              "point_mass/easy", "reacher/easy", "reacher/hard", "ball_in_cup/catch")
+              "point_mass/easy", "reacher/easy", "reacher/hard", "ball_in_cup/catch",
+              "cartpole/swingup_sparse")
 #: The suite's own tasks: (domain, task, task arguments) of each name.
 SUITE = {
     "suite/mountain_car": ("mountain_car", "climb", {}),
     "suite/mountain_car/frictionless": ("mountain_car", "climb", {"friction": 0.0}),
     "suite/pendulum": ("pendulum", "swingup", {}),
+    "suite/pendulum/uniform": ("pendulum", "swingup", {"start": "uniform"}),
     "suite/bicycle": ("bicycle", "balance", {}),
+    "reference/bicycle": ("reference/bicycle", "balance", {}),
 }
 TASKS = (*DM_CONTROL, *SUITE)
 

@@ -38,5 +38,5 @@ def test_a_stock_dm_control_task_is_trained_without_a_subclass(capsys):
     assert last - first + 1 <= 25 and "class " not in "\n".join(lines[first:last])
     returns = example.main(["--steps", "100", "--seed", "0"])
     out = capsys.readouterr().out
-    assert "bounds estimated" in out and "control (constant U)" in out
+    assert "bounds estimated" in out and "control (constant U)" in out and "chosen:" in out
     assert set(returns) == {"aipol", "control"}
