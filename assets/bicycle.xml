@@ -143,5 +143,6 @@
     <jointvel name="steer_rate" joint="steer"/>
     <framelinvel name="rear_hub_velocity" objtype="site" objname="rear_hub"/>
     <jointpos name="rider_position" joint="rider"/>
+    <jointvel name="rider_velocity" joint="rider"/>
   </sensor>
 </mujoco>

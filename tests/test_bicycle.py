@@ -1,5 +1,7 @@
 """The bicycle: the benchmark's geometry and self-stability, the LSPI task, the exact model."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -225,6 +227,87 @@ def test_noise_is_seeded_uniform_on_the_rider_target():
     np.testing.assert_array_equal(again.sample_noise((2000,)), noise)
 
 
+# The rider observed ------------------------------------------------------------------------
+
+
+def _rider_env(seed: int = 0, observe_rider: bool = True):
+    return suite.load("bicycle", "balance", task_kwargs={
+        "random": seed, "observe_rider": observe_rider, "time_limit": 1e6})
+
+
+def test_observing_the_rider_adds_its_slide_position_and_velocity():
+    env = _rider_env()
+    task = env.task
+    assert list(env.reset().observation) == [*bicycle.BicycleObservation.KEYS, "rider",
+                                             "rider_rate"]
+    np.testing.assert_array_equal(task.feature_columns(), [0, 1, 2, 3, 6, 7])
+    np.testing.assert_array_equal(task.observation_symmetry(), [-1, -1, -1, -1, 1, -1, -1, -1])
+    low, high = task.observation_bounds()
+    assert low.shape == high.shape == (8,) and np.all(low[6:] < 0) and np.all(high[6:] > 0)
+    rng = np.random.default_rng(0)
+    moved = 0.0
+    for _ in range(60):
+        observation = env.step(task.actions[rng.integers(len(task.actions))]).observation
+        assert observation["rider"][0] == env.physics.named.data.qpos["rider"][0]
+        assert observation["rider_rate"][0] == env.physics.named.data.qvel["rider"][0]
+        assert observation["rider_rate"][0] == env.physics.rider_rate()
+        moved = max(moved, abs(observation["rider"][0]))
+    assert moved > 0.002  # the slide moves under the lean actions and the noise
+    # Off (the default), the observation and the features are the paper's bicycle's.
+    plain = _rider_env(observe_rider=False)
+    assert len(plain.reset().observation) == 6 and len(plain.task.feature_columns()) == 4
+
+
+def test_observing_the_rider_changes_neither_the_physics_nor_the_seeding():
+    rider, plain, again = _rider_env(3), _rider_env(3, observe_rider=False), _rider_env(3)
+    for env in (rider, plain, again):
+        env.reset()
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        action = rider.task.actions[rng.integers(5)]
+        steps = [_flat(env.step(action).observation) for env in (rider, plain, again)]
+        np.testing.assert_array_equal(steps[0][:6], steps[1])
+        np.testing.assert_array_equal(steps[0], steps[2])
+
+
+def test_the_rider_mirrors_with_the_lean():
+    """From mirrored states, mirrored actions and noise give the mirrored observations."""
+    envs = [_rider_env(), _rider_env()]
+    signs = envs[0].task.observation_symmetry()
+    rng = np.random.default_rng(2)
+    pushes = rng.integers(0, 5, 8)
+    for env, sign in zip(envs, (1.0, -1.0), strict=True):
+        env.reset()
+        with env.physics.reset_context():
+            env.physics.set_rolling_state(tilt=0.02 * sign, tilt_rate=-0.05 * sign,
+                                          handlebar=0.03 * sign)
+    noise = rng.uniform(-0.02, 0.02, (len(pushes), 1))
+    for action, w in zip(envs[0].task.actions[pushes], noise, strict=True):
+        for env, sign in zip(envs, (1.0, -1.0), strict=True):
+            env.physics.set_control(env.task.control(sign * action, sign * w))
+            env.physics.step(2)  # one control step, the task's noise given, not drawn
+    right, left = (env.task.flat_observation(env.physics) for env in envs)
+    assert abs(right[6]) > 1e-3  # the rider has moved
+    np.testing.assert_allclose(left, signs * right, atol=1e-6)
+
+
+def test_the_cli_trains_and_evaluates_a_model_free_agent_with_the_rider_observed(tmp_path):
+    from aipol_mj.aipol import AIPoL
+    from aipol_mj.cli import main
+
+    agent_file = tmp_path / "rider.npz"
+    small = ["--set", "q_transitions=3000", "--set", "q_constraints=500", "--set", "n_cds=2"]
+    with pytest.warns(UserWarning, match="Q constraints"):  # few, from few transitions
+        assert main(["train", "bicycle", "--model-free", "--task-kwarg", "observe_rider=true",
+                     *small, "--out", str(agent_file)]) == 0
+    agent = AIPoL.load(agent_file)
+    np.testing.assert_array_equal(agent.features_.columns, [0, 1, 2, 3, 6, 7])
+    records = tmp_path / "runs.json"
+    assert main(["evaluate", "--agent", str(agent_file), "--model-free", "--max-steps", "20",
+                 "--json", str(records)]) == 0
+    assert json.loads(records.read_text())["runs"][0]["steps"] == 20
+
+
 # The transition model ---------------------------------------------------------------------
 
 
@@ -235,16 +318,18 @@ def _check_predict_equals_env_step(env, model, n_branches: int, horizon: int) ->
     noise = env.task.sample_noise((n_branches, horizon))  # what the replays below will draw
     env.task.random.set_state(saved)
     predicted = model.predict(state, sequences, noise)
-    assert predicted.observations.shape == (n_branches, horizon, 6)
+    size = 8 if env.task.observe_rider else 6
+    assert predicted.observations.shape == (n_branches, horizon, size)
     for sequence, observations in zip(sequences, predicted.observations, strict=True):
         model.set_state(state)
         replay = [_flat(env.step(env.task.actions[a]).observation) for a in sequence]
         assert np.array_equal(np.array(replay), observations)
 
 
-@pytest.mark.parametrize("actions", ["lspi", "full"])
-def test_predict_equals_env_step_bit_for_bit(actions):
-    kwargs = {"random": 0, "actions": actions, "time_limit": 1e6}
+@pytest.mark.parametrize("actions, observe_rider", [("lspi", False), ("full", False),
+                                                    ("lspi", True)])
+def test_predict_equals_env_step_bit_for_bit(actions, observe_rider):
+    kwargs = {"random": 0, "actions": actions, "time_limit": 1e6, "observe_rider": observe_rider}
     env = suite.load("bicycle", "balance", task_kwargs=kwargs)
     env.reset()
     model = TransitionModel(env)
@@ -258,7 +343,8 @@ def test_predict_equals_env_step_bit_for_bit(actions):
     n = len(env.task.actions)
     branches = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)
     prediction = model.predict(model.get_state(), branches, env.task.sample_noise((n * n, 2)))
-    assert prediction.observations.shape == (n * n, 2, 6) and not prediction.failed.any()
+    size = 8 if observe_rider else 6
+    assert prediction.observations.shape == (n * n, 2, size) and not prediction.failed.any()
 
 
 # Bad input --------------------------------------------------------------------------------
@@ -273,6 +359,7 @@ def test_predict_equals_env_step_bit_for_bit(actions):
         ({"time_limit": float("nan")}, "time_limit"),
         ({"speed": 0.1}, r"speed must lie in \[0.5, 10.0\]"),
         ({"speed": 20.0}, r"speed must lie in \[0.5, 10.0\]"),
+        ({"observe_rider": "yes"}, "observe_rider must be True or False"),
     ],
 )
 def test_bad_task_kwargs_raise_naming_what_is_valid(kwargs, match):

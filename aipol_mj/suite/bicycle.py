@@ -16,6 +16,11 @@ frame leans more than pi/15 from vertical, and lasts 30,000 steps (300 s) otherw
 
 Signs follow the benchmark: lean, steer, torque, rider displacement and heading are positive
 to the right (for the heading: clockwise seen from above, from the world x axis).
+
+The rider is a stiff servo on a slide (a time constant of about 4 control steps), whose
+position and velocity the observation leaves out by default, as the paper's bicycle state
+does. ``observe_rider=True`` adds them (``rider``, ``rider_rate``) to the observation and to
+the agent's state features: a deviation from the paper's bicycle (``docs/model_free.md``).
 """
 
 from __future__ import annotations
@@ -66,6 +71,14 @@ _SENSORS = collections.OrderedDict(
         "rear_frame_yaxis", "rear_frame_angvel", "steer_angle", "steer_rate", "rear_hub_velocity"
     )
 )
+# With ``observe_rider``: the rider's slide position and velocity, after those (2 more values).
+_RIDER_SENSORS = collections.OrderedDict(
+    (name, [(name, None)]) for name in ("rider_position", "rider_velocity")
+)
+_RIDER_KEYS = ("rider", "rider_rate")
+# Typical range of the rider's slide (the random rider: 99 % of its steps within 0.014 m and
+# 0.58 m/s, at most 0.015 m and 0.74 m/s; the servo's target d + noise is within 0.04 m).
+_RIDER_BOUNDS = {"rider": ([-0.02], [0.02]), "rider_rate": ([-0.75], [0.75])}
 
 
 def get_model_and_assets() -> tuple[str, dict[str, bytes]]:
@@ -79,6 +92,7 @@ def balance(
     start: str = "default",
     actions: str = "lspi",
     speed: float = _DEFAULT_SPEED,
+    observe_rider: bool = False,
     random=None,
     environment_kwargs: dict | None = None,
 ) -> control.Environment:
@@ -89,11 +103,15 @@ def balance(
       start: ``'default'`` or ``'target'`` (upright, straight, at speed) or ``'random'``.
       actions: ``'lspi'``, the 5 actions of LSPI, or ``'full'``, all 9 (T, d) pairs.
       speed: Forward speed in m/s that the rear-wheel drive holds.
+      observe_rider: Whether the observation (and the agent's features) hold the rider's
+        slide position and velocity (``rider``, ``rider_rate``); off in the paper's bicycle.
       random: Seed or ``numpy.random.RandomState`` of the starts and the noise on d.
       environment_kwargs: Keyword arguments of ``dm_control.rl.control.Environment``.
     """
     physics = Physics.from_xml_string(*get_model_and_assets())
-    task = Balance(start=start, actions=actions, speed=speed, random=random)
+    task = Balance(
+        start=start, actions=actions, speed=speed, observe_rider=observe_rider, random=random
+    )
     return common.make_environment(
         physics, task, time_limit, _CONTROL_TIMESTEP, environment_kwargs
     )
@@ -135,15 +153,17 @@ class BicycleObservation(common.SensorObservation):
     The MJCF sensors give the rear frame's lateral axis and angular velocity, not its lean
     angle; `flat` turns them into the observation with `lean_steer_state`. It is a function of
     the sensor values alone, so ``TransitionModel`` (which reads the same sensors from its
-    rollouts) predicts the observation of ``env.step`` exactly.
+    rollouts) predicts the observation of ``env.step`` exactly. With ``observe_rider`` the
+    rider's slide position and velocity follow, as their sensors read them.
     """
 
     KEYS = ("tilt", "tilt_rate", "handlebar", "handlebar_rate", "speed", "heading")
 
-    def __init__(self, model: mj.MjModel) -> None:
-        super().__init__(model, _SENSORS)
+    def __init__(self, model: mj.MjModel, observe_rider: bool = False) -> None:
+        super().__init__(model, {**_SENSORS, **(_RIDER_SENSORS if observe_rider else {})})
+        self.keys = self.KEYS + (_RIDER_KEYS if observe_rider else ())
         self.layout = collections.OrderedDict(
-            (key, slice(i, i + 1)) for i, key in enumerate(self.KEYS)
+            (key, slice(i, i + 1)) for i, key in enumerate(self.keys)
         )
         # One step asks for its observation several times (reward, termination, observation).
         self._last_sensors: bytes | None = None
@@ -151,15 +171,21 @@ class BicycleObservation(common.SensorObservation):
 
     @property
     def size(self) -> int:
-        return len(self.KEYS)
+        return len(self.keys)
+
+    def _state(self, raw: np.ndarray) -> np.ndarray:
+        frame = lean_steer_state(raw[..., :11])
+        if raw.shape[-1] == 11:
+            return frame
+        return np.concatenate([frame, raw[..., 11:]], axis=-1)
 
     def flat(self, sensordata: np.ndarray) -> np.ndarray:
         raw = sensordata[..., self.columns]
         if raw.ndim > 1:
-            return lean_steer_state(raw)
+            return self._state(raw)
         key = raw.tobytes()
         if key != self._last_sensors:
-            self._last_observation = lean_steer_state(raw)
+            self._last_observation = self._state(raw)
             self._last_sensors = key
         return self._last_observation.copy()
 
@@ -207,6 +233,10 @@ class Physics(common.ReplayablePhysics):
     def rider_displacement(self) -> float:
         """The rider's sideways offset from the frame's mid-plane (m, positive to the right)."""
         return float(self.named.data.qpos["rider"][0])
+
+    def rider_rate(self) -> float:
+        """The rider's sideways velocity on the slide (m/s, positive to the right)."""
+        return float(self.named.data.qvel["rider"][0])
 
     def has_fallen(self) -> bool:
         """Whether the frame leans more than pi/15 from vertical."""
@@ -318,7 +348,8 @@ class Balance(common.DiscreteActionTask):
     frame's lean from vertical; ``tilt_rate``; ``handlebar`` theta, the steer angle;
     ``handlebar_rate``; ``speed``, forward speed of the rear hub (m/s); ``heading``, the
     direction of travel. Each is an array of shape (1,); the agent's state features are the
-    first four, as in LSPI.
+    first four, as in LSPI. With ``observe_rider``, two more follow, also features: ``rider``,
+    the rider's slide position (m), and ``rider_rate`` (m/s); the mirror negates both.
 
     Actions (T, d): handlebar torque (N m) and rider displacement (m). ``actions='lspi'``:
     (-2, 0), (2, 0), (0, -0.02), (0, 0.02), (0, 0); ``'full'``: the 9 pairs of
@@ -363,9 +394,11 @@ class Balance(common.DiscreteActionTask):
         start: str = "default",
         actions: str = "lspi",
         speed: float = _DEFAULT_SPEED,
+        observe_rider: bool = False,
         random=None,
     ) -> None:
         common.validate_choice("actions", actions, tuple(ACTION_SETS))
+        self.observe_rider = common.validate_bool("observe_rider", observe_rider)
         action_set, names = ACTION_SETS[actions]
         low, high = _SPEED_RANGE
         speed = common.validate_number("speed", speed, low, high, unit="m/s")
@@ -377,10 +410,25 @@ class Balance(common.DiscreteActionTask):
             **type(self).OBSERVATION_BOUNDS,
             "speed": ([0.9 * self.speed], [1.1 * self.speed]),
         }
+        if self.observe_rider:
+            self._observe_rider()
+
+    def _observe_rider(self) -> None:
+        """The rider's slide in the observation, the features and the mirror (per instance)."""
+        self.OBSERVATIONS = collections.OrderedDict(
+            **type(self).OBSERVATIONS,
+            rider=[("rider_position", None)], rider_rate=[("rider_velocity", None)],
+        )
+        self.OBSERVATION_BOUNDS = {**self.OBSERVATION_BOUNDS, **_RIDER_BOUNDS}
+        self.FEATURE_KEYS = type(self).FEATURE_KEYS + _RIDER_KEYS
+        # The rider's slide points to the right, as the lean: the mirror negates it too.
+        self.OBSERVATION_SYMMETRY = {
+            **type(self).OBSERVATION_SYMMETRY, "rider": [-1.0], "rider_rate": [-1.0],
+        }
 
     def sensor_observation(self, physics) -> BicycleObservation:
         if self._sensor_observation is None:
-            self._sensor_observation = BicycleObservation(physics.model.ptr)
+            self._sensor_observation = BicycleObservation(physics.model.ptr, self.observe_rider)
         return self._sensor_observation
 
     def action_spec(self, physics) -> specs.BoundedArray:
@@ -452,7 +500,8 @@ def benchmark_physics(timestep: float | None = None) -> Physics:
     """
     xml, assets = get_model_and_assets()
     spec = mj.MjSpec.from_string(xml, include=assets)
-    for element in [*spec.actuators, spec.sensor("rider_position"), spec.joint("rider")]:
+    rider = [spec.sensor("rider_position"), spec.sensor("rider_velocity"), spec.joint("rider")]
+    for element in [*spec.actuators, *rider]:
         spec.delete(element)
     spec.compile()
     physics = Physics.from_xml_string(spec.to_xml(), assets)
