@@ -110,3 +110,24 @@ def test_the_screens_read_seeds_and_ranges():
 
     assert parse_seeds("0-3,1000-1001,7") == [0, 1, 2, 3, 1000, 1001, 7]
     assert parse_seeds("5") == [5] and parse_seeds("2000-2009") == list(range(2000, 2010))
+
+
+def test_the_rider_screen_stores_its_runs_and_appends_them_to_the_jsonl_once(tmp_path):
+    import json
+
+    store, jsonl = tmp_path / "rider.sqlite", tmp_path / "runs.jsonl"
+    jsonl.write_text('{"variant": "an_older_run", "seed": 0}\n')
+    common = [sys.executable, "agents/rider_screen.py"]
+    for _ in range(2):  # the second sweep finds both runs done, the second export adds none
+        subprocess.run([*common, "run", "--variants", "random_rider", "--seeds", "0-1",
+                        "--steps", "20", "--store", str(store)], cwd=ROOT, check=True,
+                       capture_output=True, env={**os.environ, "MUJOCO_GL": "egl"})
+        subprocess.run([*common, "export", "--store", str(store), "--jsonl", str(jsonl)],
+                       cwd=ROOT, check=True, capture_output=True)
+    lines = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert lines[0] == {"variant": "an_older_run", "seed": 0} and len(lines) == 3
+    for seed, record in enumerate(lines[1:]):
+        assert record["seed"] == seed and record["where"] == "mujoco+rider"
+        assert record["budget"] == 20 and record["variant"] == "random_rider"
+        assert 0 < record["steps_balanced"] <= 20
+        assert record["success"] == (record["steps_balanced"] == 20)
