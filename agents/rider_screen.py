@@ -57,6 +57,9 @@ VARIANTS: dict[str, tuple[dict | None, bool]] = {
     "rider_t600000": (dict(q_transitions=600_000), True),
     "rider_t300000_cds_40": (dict(q_transitions=300_000, n_cds=40), True),
     "rider_t300000_pairs": (dict(_PAIRS, q_transitions=300_000), True),
+    # One change each from rider_t300000_cds_40 (8/10; 10/20 at 30,000 steps).
+    "rider_c40_ensemble_3": (dict(q_transitions=300_000, n_cds=40, u_ensemble=3), True),
+    "rider_c40_cds_80": (dict(q_transitions=300_000, n_cds=80), True),
     # One change each from rider_hold_2_commit.
     "rider_hold_2_commit_t300000": (dict(_HOLD_2_COMMIT, q_transitions=300_000), True),
     "rider_hold_2_commit_tail_20": (dict(_HOLD_2_COMMIT, q_tail=20), True),
