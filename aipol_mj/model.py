@@ -273,6 +273,7 @@ class TransitionModel:
         action_sequences: np.ndarray,
         noise: np.ndarray | None = None,
         final_only: bool = False,
+        every: int = 1,
     ) -> Branches:
         """The action sequences (and noise) of `predict`, prepared once for many states.
 
@@ -281,7 +282,9 @@ class TransitionModel:
         ``final_only`` its predictions hold the last control step only (H = 1): the goal and
         failure flags still cover the whole branch when the observations are sensors, and
         come from the last state alone when they are read back from states (where each
-        observation costs a Python call).
+        observation costs a Python call). With ``every`` = k > 1 (H a multiple of k) they
+        hold every k-th control step, k - 1, 2k - 1, ..., H - 1 (H / k of them), the flags
+        covering the branch as with ``final_only``.
         """
         try:
             sequences = np.asarray(action_sequences)
@@ -297,9 +300,11 @@ class TransitionModel:
             raise ValueError(f"action indices must lie in [0, {n_actions - 1}].")
         batch, horizon = sequences.shape
         noise = self._check_noise(noise, batch, horizon)
+        every = _check_every(every, horizon, final_only)
         if batch == 0 or horizon == 0:
             # Nothing to roll out; mujoco.rollout would crash on an empty batch.
-            return Branches(self, np.empty((batch, 0, self._model.nu)), horizon, final_only)
+            return Branches(self, np.empty((batch, 0, self._model.nu)), horizon, final_only,
+                            every)
         ctrl = self.task.control(self.task.actions[sequences], noise)
         # Each control step holds its ctrl for n_sub_steps physics steps. With sensors, one more
         # step at the end: a rollout records the sensors computed at the start of each step,
@@ -310,7 +315,7 @@ class TransitionModel:
         if isinstance(self.observation_map, SensorObservation) and self.legacy_step:
             ctrl = np.concatenate([ctrl, ctrl[:, -1:]], axis=1)
         ctrl = np.ascontiguousarray(ctrl, dtype=float)
-        return Branches(self, ctrl, horizon, final_only)
+        return Branches(self, ctrl, horizon, final_only, every)
 
     def _check_noise(self, noise: np.ndarray | None, batch: int, horizon: int) -> np.ndarray | None:
         noise_dim = self._noise_dim
@@ -344,6 +349,19 @@ class TransitionModel:
             self._pool = None
 
 
+def _check_every(every: object, horizon: int, final_only: bool) -> int:
+    """``every`` as an int that divides ``horizon``, or a ValueError."""
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every must be an integer >= 1, got {every!r}.")
+    if every > 1 and final_only:
+        raise ValueError(f"every={every!r} with final_only=True: give one of them (final_only "
+                         "reads the last step alone).")
+    if horizon % every:
+        raise ValueError(f"every={every!r} must divide the horizon H={horizon} (the last step "
+                         "is always read).")
+    return int(every)
+
+
 class Branches:
     """Controls of a batch of action sequences, ready to be rolled out from any state.
 
@@ -353,10 +371,12 @@ class Branches:
     """
 
     def __init__(
-        self, model: TransitionModel, ctrl: np.ndarray, horizon: int, final_only: bool = False
+        self, model: TransitionModel, ctrl: np.ndarray, horizon: int, final_only: bool = False,
+        every: int = 1,
     ) -> None:
         self._owner = model
         self.final_only = bool(final_only)
+        self.every = int(every)
         self.batch, self.nstep = ctrl.shape[:2]
         self.horizon = horizon
         self._ctrl = ctrl
@@ -423,7 +443,7 @@ class Branches:
         owner = self._owner
         owner.predicted_steps += batch * self.horizon
         if batch == 0 or self.horizon == 0:
-            steps = min(self.horizon, 1) if self.final_only else self.horizon
+            steps = min(self.horizon, 1) if self.final_only else self.horizon // self.every
             empty = np.zeros((batch, steps), dtype=bool)
             observations = np.empty((batch, steps, owner.observation_size))
             return Prediction(observations, empty, empty.copy())
@@ -464,6 +484,8 @@ class Branches:
             raw = states_out[:, n_sub - 1 :: n_sub]
             if self.final_only:
                 raw = raw[:, -1:]
+            elif self.every > 1:
+                raw = raw[:, self.every - 1 :: self.every]
         diverged = any(data.warning.number[_DIVERGENCE_WARNINGS].any() for data in datas)
         if diverged or not np.isfinite(raw).all():
             raise control.PhysicsError(
@@ -481,4 +503,7 @@ class Branches:
         failed = np.logical_or.accumulate(task.failed(observations), axis=1)
         if self.final_only:
             return Prediction(observations[:, -1:], goal[:, -1:], failed[:, -1:])
+        if self.every > 1 and observations.shape[1] == self.horizon:  # not read strided
+            keep = slice(self.every - 1, None, self.every)
+            return Prediction(observations[:, keep], goal[:, keep], failed[:, keep])
         return Prediction(observations, goal, failed)

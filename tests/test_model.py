@@ -150,6 +150,21 @@ def test_final_only_branches_predict_the_last_step(env_and_model):
     assert np.array_equal(last.failed[:, 0], full.failed[:, -1])
 
 
+def test_every_kth_step_branches_predict_those_steps(env_and_model):
+    env, model = env_and_model
+    sequences = np.array([[0, 2, 2, 1, 0, 2], [1, 1, 0, 0, 2, 2], [2, 0, 1, 1, 1, 0]])
+    state = model.get_state()
+    full = model.predict(state, sequences)
+    strided = model.branches(sequences, every=3).predict(state)
+    assert strided.observations.shape == (3, 2, full.observations.shape[-1])
+    assert np.array_equal(strided.observations, full.observations[:, [2, 5]])
+    assert strided.goal_reached.shape == strided.failed.shape == (3, 2)
+    for every, final_only, match in ((4, False, "divide the horizon H=6"),
+                                     (2, True, "final_only"), (0, False, ">= 1")):
+        with pytest.raises(ValueError, match=match):
+            model.branches(sequences, final_only=final_only, every=every)
+
+
 @pytest.mark.parametrize("task", _TASKS, ids="/".join)
 def test_predict_equals_env_step_without_the_legacy_step(task):
     env = suite.load(*task, task_kwargs={"random": 0, "time_limit": 1e6},
@@ -167,6 +182,8 @@ def test_predict_equals_env_step_without_the_legacy_step(task):
         assert np.array_equal(_replay(env, model, state, sequence), observations)
     final = model.branches(sequences, final_only=True).predict(state).observations
     assert np.array_equal(final[:, 0], predicted[:, -1])
+    strided = model.branches(sequences, every=5).predict(state).observations
+    assert np.array_equal(strided, predicted[:, 4::5])
 
 
 def test_threads_sharing_a_model_get_the_serial_predictions():

@@ -49,6 +49,27 @@ def test_scores_rank_the_sequence_that_ends_faster(car):
     assert scores[0] > scores[1]
 
 
+def test_along_adds_the_mean_u_at_the_segment_ends_read_alone():
+    # dm_control's acrobot reads its observations back from the states: with along, the
+    # planner reads the segment ends only, and scores as from the whole prediction.
+    env = suite.load("dm_control/acrobot", "swingup", task_kwargs={"random": 0})
+    env.reset()
+    model = TransitionModel(env, nthread=1)
+    features = StateFeatures(np.arange(6), -np.ones(6), np.ones(6), scaled=False)
+    def height(rows):
+        return rows[:, 2] + rows[:, 3]  # the two links' vertical components
+    policy = SamplingPolicy(model, height, features, segments=3, segment_steps=4, along=2.0)
+    candidates = np.random.default_rng(0).integers(0, 3, size=(5, 12))
+    state = model.get_state()
+    full = model.predict(state, candidates).observations
+    ends = full[:, 3::4]
+    expected = height(full[:, -1]) + 2.0 * height(ends.reshape(-1, 6)).reshape(5, 3).mean(axis=1)
+    assert np.allclose(policy.scores(state, candidates), expected)
+    end_only = SamplingPolicy(model, height, features, segments=3, segment_steps=4)
+    assert np.allclose(end_only.scores(state, candidates), height(full[:, -1]))
+    assert not np.allclose(expected, height(full[:, -1]))
+
+
 def test_a_sequence_that_ends_in_the_region_outscores_a_better_u(car):
     env, model = car
     # U prefers speed forward; the region is the states moving backward.

@@ -35,7 +35,9 @@ from aipol_mj.suite.common import SensorObservation
 
 class SamplingPolicy:
     """pi_U by receding-horizon sampling: argmax over sampled held-action sequences of U at
-    their end (plus ``along`` times the mean U at the ends of their segments).
+    their end (plus ``along`` times the mean U at the ends of their segments; where the
+    observations are read back from states, only those ends are read, and the goal and
+    failure flags come from them).
 
     Terminal branches are ranked before U, as in `ValueGreedyPolicy`: a sequence that fails
     anywhere scores below every one that does not, one that reaches the goal above every one
@@ -86,8 +88,9 @@ class SamplingPolicy:
             raise ValueError(f"initial_action must lie in [0, {self.n_actions - 1}].")
         self.initial_action = int(initial_action)
         # Observations of every step are cheap with sensors; through the task's own
-        # get_observation each costs a Python call, so only the end is read unless asked.
-        self._all_steps = self.along > 0 or isinstance(model.observation_map, SensorObservation)
+        # get_observation each costs a Python call, so only the segment ends are read (with
+        # ``along``) or the end alone.
+        self._all_steps = isinstance(model.observation_map, SensorObservation)
         self._segment_ends = np.arange(self.segment_steps - 1, self.horizon, self.segment_steps)
         self.reset()
 
@@ -147,13 +150,17 @@ class SamplingPolicy:
 
     def scores(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """(B,) scores of action sequences (B, horizon) from ``state``: terminal ranks, then U."""
-        prediction = self.model.branches(candidates, final_only=not self._all_steps).predict(
-            state
-        )
+        if self._all_steps:
+            branches = self.model.branches(candidates)
+        elif self.along:
+            branches = self.model.branches(candidates, every=self.segment_steps)
+        else:
+            branches = self.model.branches(candidates, final_only=True)
+        prediction = branches.predict(state)
         observations = prediction.observations
         u = self.value(self.features(observations[:, -1]))
         if self.along:
-            ends = observations[:, self._segment_ends]
+            ends = observations[:, self._segment_ends] if self._all_steps else observations
             along = self.value(self.features(ends.reshape(-1, ends.shape[-1])))
             u = u + self.along * along.reshape(len(candidates), -1).mean(axis=1)
         goal, failed = prediction.goal_reached, prediction.failed
