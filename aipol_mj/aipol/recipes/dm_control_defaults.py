@@ -4,8 +4,9 @@ Read by ``AIPoLConfig.for_domain(domain, task=task)``, keyed as the tasks' recip
 (``aipol_mj.suite.dm_control_tasks.RECIPES``). The paper has no values for these tasks; each
 recipe is the one measured best in a screen, confirmed over 10 runs on seeds not screened:
 the balance and the pendulum by ``agents/dm_control_tasks.py`` (``docs/dm_control.md``), the
-cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md``), the goal
-tasks by ``agents/goal_tasks_screen.py`` (``docs/goal_tasks.md``).
+cart-pole and acrobot swing-ups by ``agents/energy_screen.py`` (``docs/energy.md``; the
+acrobot's CD damping by ``agents/acrobot_screen.py``, ``docs/acrobot.md``), the goal tasks by
+``agents/goal_tasks_screen.py`` (``docs/goal_tasks.md``).
 """
 
 from __future__ import annotations
@@ -55,9 +56,11 @@ DM_CONTROL_DEFAULTS: dict[tuple[str, str], Mapping[str, Any]] = {
     ("pendulum", "swingup"): dict(
         _NEAR_EQUILIBRIUM, n_cds=20, cd_length=300, cd_controller="neutral"
     ),
-    # The acrobot pumps slower: segments of 10 steps (a 1.2 s horizon).
+    # The acrobot pumps slower: segments of 10 steps (a 1.2 s horizon). Its CDs' copy is
+    # damped 0.2, not 0.02, so that they reach the bottom, where the starts of low energy
+    # begin; with 0.02 U is ranked backwards there (docs/acrobot.md).
     ("acrobot", "swingup"): dict(
-        _SWING, u_features="quadratic", u_C=1.0,
+        _SWING, u_features="quadratic", u_C=1.0, cd_damping=0.2,
         planner_options={"segments": 12, "segment_steps": 10},
     ),
 }
