@@ -66,6 +66,9 @@ add_variant("d80", "before", cd_damping=0.8)
 # over a swing pumps where one instant's U does not).
 add_variant("d20_along10", "d20", planner_options=dict(along=10.0))
 add_variant("d20_along1", "d20", planner_options=dict(along=1.0))
+# From d20, the CDs (the planner as the controls').
+add_variant("d20_cds40", "d20", n_cds=40)
+add_variant("d20_len600", "d20", cd_length=600)
 # The greedy planner (Eq. 5-6) after a neutral tail, as the pendulum's: even -|E - E_up| read
 # at the end of the sampling planner's 1.2 s pumps too slowly from the bottom, where the
 # elbow's torque must follow its velocity's sign (agents/acrobot_diagnosis.py).
