@@ -4,7 +4,7 @@ dm_control's own reacher (``dm_control.suite.load``), its goal given as a functi
 the fingertip on the episode's target; bounds estimated from random rollouts; U reads the
 goal-relative entries only (``to_target``, ``velocity``), so where the target sits each
 episode does not leak into U; the recipe chosen among the declared candidates without the
-reward (`AIPoL.for_task`). No subclass, no hyper-parameter::
+reward (`for_task`). No subclass, no hyper-parameter::
 
     python examples/stock_task.py --steps 1000 --seed 0
 """
@@ -12,7 +12,7 @@ reward (`AIPoL.for_task`). No subclass, no hyper-parameter::
 import argparse  # noqa: I001  (aipol_mj before dm_control, and 25 lines)
 import aipol_mj  # noqa: F401  (first: off-screen rendering before dm_control loads)
 from dm_control import suite as dm_suite
-from aipol_mj.aipol import AIPoL
+from aipol_mj.aipol import for_task
 from aipol_mj.aipol.selection import candidates
 from aipol_mj.experiments.evaluation import constant_pseudo_value, run_episode
 from aipol_mj.suite.dm_control_tasks import AIPoLTask, reacher_on_target
@@ -25,7 +25,7 @@ def main(argv=None) -> dict[str, float]:
     stock = dm_suite.load("reacher", "easy", task_kwargs={"random": args.seed})
     env = AIPoLTask.from_env(stock, target=reacher_on_target, features=("to_target", "velocity"))
     print("bounds estimated:", env.task.estimated_bounds)
-    agent = AIPoL.for_task(env, seed=args.seed)  # a recipe chosen without the reward
+    agent = for_task(env, seed=args.seed)  # a recipe chosen without the reward
     print("chosen:", list(candidates())[agent.selection_.index], "of", len(candidates()))
     returns = {"aipol": run_episode(agent, env, args.seed, max_steps=args.steps)["return"]}
     agent.set_pseudo_value(constant_pseudo_value)  # the control: the same planner, U constant

@@ -10,6 +10,7 @@ from aipol_mj.aipol.selection import (
     GoalCriterion,
     candidates,
     derived,
+    for_task,
     goal_distances,
     goal_score,
     select,
@@ -184,12 +185,12 @@ def test_train_select_refuses_a_config_of_its_own_before_any_fit(tmp_path):
 
 
 def test_for_task_returns_the_chosen_fitted_agent_in_one_call(point_mass):
-    agent = AIPoL.for_task(point_mass, seed=0)
+    agent = for_task(point_mass, seed=0)
     record = agent.selection_
     assert record.agent is None and agent.env is point_mass
     assert agent.config == derived(list(candidates().values())[record.index], point_mass)
     assert record.scores[-1][0] == record.index and record.scores[-1][2].settled == 1.0
     # A stable goal: neutral CDs from it never leave it, so that candidate is passed over.
     assert any(isinstance(entry[2], str) for entry in record.scores)
-    again = AIPoL.for_task(point_mass, seed=0)
+    again = for_task(point_mass, seed=0)
     assert again.config == agent.config and again.selection_.seed == record.seed

@@ -8,13 +8,14 @@ nested `AIPoLConfig` (``flat`` maps the old flat names), ``agent`` the pipeline 
 ``acting`` how a fitted agent binds and acts, ``persistence`` its npz file, and
 ``dm_control_recipes`` a dm_control task's recipe as one object.
 
-``from aipol_mj.aipol import AIPoLConfig`` loads no physics; ``AIPoL`` is imported on first
-use.
+``selection`` chooses a recipe without the reward, and ``for_task(env)`` is the default for a
+task nobody tuned: that choice in one call. ``from aipol_mj.aipol import AIPoLConfig`` loads
+no physics; ``AIPoL`` and ``for_task`` are imported on first use.
 """
 
 from aipol_mj.aipol.config import AIPoLConfig
 
-__all__ = ["TABLE_1", "AIPoL", "AIPoLConfig"]
+__all__ = ["TABLE_1", "AIPoL", "AIPoLConfig", "for_task"]
 
 
 def __getattr__(name: str):
@@ -22,6 +23,10 @@ def __getattr__(name: str):
         from aipol_mj.aipol.agent import AIPoL
 
         return AIPoL
+    if name == "for_task":  # the default for a task nobody tuned (selection.for_task)
+        from aipol_mj.aipol.selection import for_task
+
+        return for_task
     if name == "TABLE_1":
         from aipol_mj.aipol.recipes.defaults import TABLE_1
 

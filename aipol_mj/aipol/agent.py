@@ -31,7 +31,6 @@ only observations.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import numbers
 import time
 from collections.abc import Iterator, Mapping
@@ -100,19 +99,6 @@ class AIPoL(Acting):
     def for_domain(cls, domain: str, model_free: bool = False, **overrides: Any) -> AIPoL:
         """An agent with ``AIPoLConfig.for_domain(domain, model_free=..., **overrides)``."""
         return cls(AIPoLConfig.for_domain(domain, model_free=model_free, **overrides))
-
-    @classmethod
-    def for_task(cls, env: control.Environment, seed: int = 0, tries: int = 1) -> AIPoL:
-        """The fitted agent for a task nobody tuned, chosen without its reward: the declared
-        candidates (`selection.candidates`) tried cheapest first on ``env``, ``tries`` fits
-        each, until one settles at the goal in the model (`selection.select`). The choice
-        and every candidate's score are in the agent's ``selection_``."""
-        from aipol_mj.aipol import selection
-
-        chosen = selection.select(list(selection.candidates().values()), env, seed=seed,
-                                  tries=tries)
-        chosen.agent.selection_ = dataclasses.replace(chosen, agent=None)
-        return chosen.agent
 
     # Learning ------------------------------------------------------------------------------
 

@@ -17,7 +17,8 @@ as at the far end. The reward is never read.
 criterion's episodes cost, estimated: `selection_cost`) and, by default, stops at the first
 whose every episode settles at the goal: a candidate that reaches the goal and stays there
 leaves the others little to win, and the selection's cost is then about one training and
-its criterion's episodes.
+its criterion's episodes. `for_task(env)` is that selection over the declared candidates,
+in one call (``from aipol_mj.aipol import for_task``).
 """
 
 from __future__ import annotations
@@ -224,7 +225,7 @@ class Selection:
 
     Attributes:
       agent: The best-scoring fitted agent, bound to the env (None in the record
-        `AIPoL.for_task` keeps on the agent itself).
+        `for_task` keeps on the agent itself).
       index: Its candidate's index in the configs given.
       seed: The seed it was fitted with.
       scores: (candidate index, fit seed, `GoalScore`, or the fit's error message) of every
@@ -320,3 +321,13 @@ def _chosen(best, scores: list, fit_seconds: float, env: control.Environment) ->
             f"candidate {index}: {error}" for index, _, error in scores))
     index, fit_seed, _, agent = best
     return Selection(agent.bind(env), index, fit_seed, tuple(scores), fit_seconds)
+
+
+def for_task(env: control.Environment, seed: int = 0, tries: int = 1) -> AIPoL:
+    """The fitted agent for a task nobody tuned, chosen without its reward: the declared
+    `candidates` tried cheapest first on ``env``, ``tries`` fits each, until one settles at
+    the goal in the model (`select`). The choice and every candidate's score are in the
+    agent's ``selection_`` (a `Selection` whose ``agent`` is None)."""
+    chosen = select(list(candidates().values()), env, seed=seed, tries=tries)
+    chosen.agent.selection_ = dataclasses.replace(chosen, agent=None)
+    return chosen.agent
