@@ -144,3 +144,11 @@ def test_the_sparse_tasks_load_with_their_dense_recipe(domain, task):
     assert time_step.first()
     config = AIPoLConfig.for_domain(domain, task=task)
     assert config == AIPoLConfig.for_domain(domain, task=task[: -len("_sparse")])
+
+
+def test_damping_a_task_without_a_mujoco_model_is_refused_naming_the_fields():
+    from aipol_mj import suite
+
+    reference = suite.load("reference/bicycle", "balance", task_kwargs={"random": 0})
+    with pytest.raises(ValueError, match="set cd.damping and cd.slide_damping to 0"):
+        damped_copy(reference, hinge=0.02)

@@ -26,6 +26,7 @@ from dm_control.rl import control
 from aipol_mj.aipol.cd.counterdemo import CounterDemonstration
 from aipol_mj.aipol.cd.options import DAMPING_MODES
 from aipol_mj.suite import protocol
+from aipol_mj.suite.environment import has_mjcf
 
 
 class _DampedEnvironment(control.Environment):
@@ -113,6 +114,11 @@ def damped_copy(
     actions and generator); ``env``'s physics is left as it is."""
     if mode not in DAMPING_MODES:
         raise ValueError(f"mode must be one of {DAMPING_MODES}, got {mode!r}.")
+    if not has_mjcf(env):
+        raise ValueError(
+            f"CD damping (damping={hinge!r}, slide_damping={slide!r}) adds joint damping to a "
+            "MuJoCo model, and this task's physics has none (the paper's bicycle is its own "
+            "equations); set cd.damping and cd.slide_damping to 0.")
     added = added_damping(env.physics.model, hinge, slide)
     return _DampedEnvironment(env, added, mode, _joint_dofs(env.physics.model))
 
