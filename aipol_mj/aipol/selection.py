@@ -254,13 +254,13 @@ RANKING_STEPS_PER_STATE = 20
 
 
 def selection_cost(config: AIPoLConfig, n_actions: int, criterion: GoalCriterion,
-                   episode_steps: float = 1000) -> float:
+                   task_steps: float = 1000) -> float:
     """The model steps, about, that fitting and scoring ``config`` costs on a task of
     ``n_actions`` actions: its CD states (its CDs times their length) at
     `RANKING_STEPS_PER_STATE` each, and its `acting_cost` over the criterion's episodes
-    (``episode_steps`` each where the criterion does not cut them)."""
+    (``task_steps`` each where the criterion does not cut them)."""
     states = config.cd.n_cds * config.cd.length
-    steps = criterion.steps or episode_steps
+    steps = criterion.steps or task_steps
     return (RANKING_STEPS_PER_STATE * states
             + acting_cost(config, n_actions) * criterion.episodes * steps)
 
@@ -277,11 +277,10 @@ def select(
     on ``env`` and keeps the agent of the highest `goal_score`; no reward is read.
 
     The configs are tried cheapest first (`selection_cost`; ties in the order given) and,
-    with
-    ``settle``, the search stops after the first fit whose every criterion episode settles
-    at the goal (`GoalScore.settled`). Ties go to the earlier fit; a config that cannot fit
-    this task (its CDs never leave the goal, say) is passed over with its error kept, and a
-    ValueError lists them all if none fits.
+    with ``settle``, the search stops after the first fit whose every criterion episode
+    settles at the goal (`GoalScore.settled`). Ties go to the earlier fit; a config that
+    cannot fit this task (its CDs never leave the goal, say) is passed over with its error
+    kept, and a ValueError lists them all if none fits.
     """
     configs = list(configs)
     if not configs or not all(isinstance(config, AIPoLConfig) for config in configs):
