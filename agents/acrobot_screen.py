@@ -107,8 +107,8 @@ def run(job: dict, seed: int) -> dict:
     """One run of the sweep: ``job`` holds variant, fields (None: the recipe) and control
     ('none', 'neutral', 'random')."""
     from aipol_mj import suite
-    from aipol_mj.aipol import AIPoL, AIPoLConfig
-    from aipol_mj.experiments.evaluation import constant_pseudo_value, run_episode
+    from aipol_mj.aipol import AIPoLConfig
+    from aipol_mj.experiments.evaluation import fit_and_evaluate
 
     domain, task = TASK.split("/")
     env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
@@ -117,15 +117,11 @@ def run(job: dict, seed: int) -> dict:
     else:
         config = AIPoLConfig.from_record(job["fields"])
     started = time.perf_counter()
-    agent = AIPoL(config).fit(env, seed=seed)
-    trained = time.perf_counter()
-    if job["control"] != "none":
-        agent.set_pseudo_value(constant_pseudo_value, ties=job["control"], seed=seed)
-    cpu = time.process_time()
-    record = run_episode(agent, env, seed)
-    record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
-    record.update(seed=seed, train_s=trained - started,
-                  episode_s=time.perf_counter() - trained, config=config.to_dict())
+    control = job["control"]  # 'none', or the constant-U control's ties
+    record = fit_and_evaluate(env, config, seed, max_steps=None, control_u=control != "none",
+                              ties="neutral" if control == "none" else control)
+    record.update(train_s=record["train_seconds"], config=config.to_dict(),
+                  episode_s=time.perf_counter() - started - record["train_seconds"])
     return record
 
 

@@ -170,8 +170,8 @@ def run(job: dict, seed: int) -> dict:
     """One run of a sweep: ``job`` holds task, variant, fields (None: the recipe), task_kwargs,
     control ('none', 'neutral', 'random') and max_steps (None: the whole episode)."""
     from aipol_mj import suite
-    from aipol_mj.aipol import AIPoL, AIPoLConfig
-    from aipol_mj.experiments.evaluation import constant_pseudo_value, run_episode
+    from aipol_mj.aipol import AIPoLConfig
+    from aipol_mj.experiments.evaluation import fit_and_evaluate
 
     domain, task = job["task"].split("/")
     # The AIPoLTask arguments of suite.load (a variant's symmetries, ...) beside the factory's.
@@ -184,17 +184,12 @@ def run(job: dict, seed: int) -> dict:
     else:
         config = AIPoLConfig.from_record(job["fields"])
     started = time.perf_counter()
-    agent = AIPoL(config).fit(env, seed=seed)
-    trained = time.perf_counter()
-    if job["control"] != "none":
-        agent.set_pseudo_value(constant_pseudo_value, ties=job["control"], seed=seed)
-    cpu = time.process_time()
-    record = run_episode(agent, env, seed, max_steps=job["max_steps"])
-    # CPU time of the episode per control step: the cost on one core, whatever else the
-    # machine runs (decision_mean_us is wall time, inflated on a shared core).
-    record["decision_cpu_us"] = (time.process_time() - cpu) / record["steps"] * 1e6
-    record.update(seed=seed, train_s=trained - started,
-                  episode_s=time.perf_counter() - trained, config=config.to_dict())
+    control = job["control"]  # 'none', or the constant-U control's ties
+    record = fit_and_evaluate(env, config, seed, max_steps=job["max_steps"],
+                              control_u=control != "none",
+                              ties="neutral" if control == "none" else control)
+    record.update(train_s=record["train_seconds"], config=config.to_dict(),
+                  episode_s=time.perf_counter() - started - record["train_seconds"])
     return record
 
 

@@ -334,20 +334,25 @@ def fit_and_evaluate(
     control_u: bool = False,
     progress: bool | None = False,
     measures: Callable[[AIPoL], dict[str, Any]] | None = None,
+    ties: str = "neutral",
 ) -> dict[str, Any]:
     """Trains an agent on ``env`` with ``seed`` and plays one episode; its record.
 
     The one loop of a run (train, then one episode from the task's standard start): the
     sweeps, `run_trials` and the agents/ scripts all play their runs here. With ``control_u``
-    the planner acts on a constant U (`constant_pseudo_value`) instead of the learned one:
-    the control that shows what U itself contributes. ``measures(agent)``: more fields of the
-    record, read from the trained agent after its episode (e.g. the environment steps it used,
-    `environment_steps`).
+    the planner acts on a constant U (`constant_pseudo_value`, its ties to ``ties``:
+    'neutral' or 'random', seeded by ``seed``) instead of the learned one: the control that
+    shows what U itself contributes. ``measures(agent)``: more fields of the record, read
+    from the trained agent after its episode (e.g. the environment steps it used,
+    `environment_steps`). The record's ``decision_cpu_us`` is the episode's CPU time per
+    control step: the cost on one core, whatever else the machine runs.
     """
     agent = AIPoL(config).fit(env, seed=seed)
     if control_u:
-        agent.set_pseudo_value(constant_pseudo_value)
+        agent.set_pseudo_value(constant_pseudo_value, ties=ties, seed=seed)
+    cpu = time.process_time()
     record = run_episode(agent, env, seed, max_steps=max_steps, progress=progress)
+    record["decision_cpu_us"] = (time.process_time() - cpu) / max(record["steps"], 1) * 1e6
     record["seed"] = seed
     record["train_seconds"] = agent.fit_seconds_["total"]
     if config.model_free:
