@@ -23,12 +23,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from aipol_mj.experiments.screens import dispatch, export_runs, refuse_unknown, screen_parser
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -169,34 +169,19 @@ def table(args: argparse.Namespace, only: list[str] | None = None) -> None:
 
 
 def export(args: argparse.Namespace) -> None:
-    from aipol_mj.experiments.store import write_jsonl
-
-    records = sorted(stored(args.store), key=lambda r: (r["variant"], r["control"], r["seed"]))
-    write_jsonl(records, args.jsonl)
-    print(f"wrote {len(records)} runs to {args.jsonl}")
+    export_runs(stored(args.store), args.jsonl,
+                key=lambda r: (r["variant"], r["control"], r["seed"]))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("run", "table", "export"))
+    parser = screen_parser(__doc__, "runs/acrobot.sqlite", "docs/acrobot_runs.jsonl")
     parser.add_argument("--variants", nargs="+", default=["before"])
-    parser.add_argument("--seeds", default="0-9", help="e.g. 0-9 or 6000-6019")
     parser.add_argument("--control", action="store_true", help="with both constant-U controls")
     parser.add_argument("--returns", action="store_true", help="table: every run's return")
-    parser.add_argument("--store", type=Path, default=Path("runs/acrobot.sqlite"))
-    parser.add_argument("--jsonl", type=Path, default=Path("docs/acrobot_runs.jsonl"))
     args = parser.parse_args(argv)
-    warnings.filterwarnings("ignore", module="aipol_mj")
-    if args.command == "table":
-        table(args)
-    elif args.command == "export":
-        export(args)
-    else:
-        unknown = [v for v in args.variants if v not in VARIANTS]
-        if unknown:
-            parser.error(f"unknown variants {unknown}; known: {', '.join(VARIANTS)}")
-        screen(args)
-    return 0
+    if args.command == "run":
+        refuse_unknown(parser, "variants", args.variants, VARIANTS)
+    return dispatch(args, run=screen, table=table, export=export)
 
 
 if __name__ == "__main__":

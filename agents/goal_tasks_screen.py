@@ -30,12 +30,12 @@ import argparse
 import json
 import sys
 import time
-import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from aipol_mj.experiments.screens import dispatch, export_runs, refuse_unknown, screen_parser
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -265,41 +265,24 @@ def export(args: argparse.Namespace) -> None:
                 record = json.loads(line)
                 merged[_run_key(record)] = record
     merged.update({_run_key(r): r for r in stored(args.store)})
-    records = sorted(merged.values(), key=lambda r: (r["task"], r["variant"], r["control"],
-                                                     r["seed"]))
-    from aipol_mj.experiments.store import write_jsonl
-
-    write_jsonl(records, args.jsonl)
-    print(f"wrote {len(records)} runs to {args.jsonl}")
+    export_runs(merged.values(), args.jsonl,
+                key=lambda r: (r["task"], r["variant"], r["control"], r["seed"]))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("run", "table", "export"))
+    parser = screen_parser(__doc__, "runs/goal_tasks.sqlite", "docs/goal_tasks_runs.jsonl")
     parser.add_argument("task", nargs="*", help=f"tasks: {', '.join(FIRST)}")
     parser.add_argument("--variants", nargs="+", default=["first"])
-    parser.add_argument("--seeds", default="0-9", help="e.g. 0-9 or 1000-1009,5")
     parser.add_argument("--steps", type=int, default=None, help="cut each episode (default: none)")
     parser.add_argument("--no-control", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--store", type=Path, default=Path("runs/goal_tasks.sqlite"))
-    parser.add_argument("--jsonl", type=Path, default=Path("docs/goal_tasks_runs.jsonl"))
     args = parser.parse_args(argv)
-    warnings.filterwarnings("ignore", module="aipol_mj")
-    if args.command == "table":
-        table(args)
-    elif args.command == "export":
-        export(args)
-    else:
+    if args.command == "run":
         if not args.task:
             parser.error("run needs a task")
-        if set(args.task) - set(FIRST):
-            parser.error(f"unknown tasks {sorted(set(args.task) - set(FIRST))}")
-        unknown = [v for v in args.variants if v not in VARIANTS]
-        if unknown:
-            parser.error(f"unknown variants {unknown}; known: {', '.join(VARIANTS)}")
-        screen(args)
-    return 0
+        refuse_unknown(parser, "tasks", args.task, FIRST)
+        refuse_unknown(parser, "variants", args.variants, VARIANTS)
+    return dispatch(args, run=screen, table=table, export=export)
 
 
 if __name__ == "__main__":

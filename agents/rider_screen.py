@@ -26,12 +26,12 @@ import argparse
 import json
 import sys
 import time
-import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from aipol_mj.experiments.screens import dispatch, refuse_unknown, screen_parser
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -60,6 +60,8 @@ VARIANTS: dict[str, tuple[dict | None, bool]] = {
     # One change each from rider_t300000_cds_40 (8/10; 10/20 at 30,000 steps).
     "rider_c40_ensemble_3": (dict(q_transitions=300_000, n_cds=40, u_ensemble=3), True),
     "rider_c40_cds_80": (dict(q_transitions=300_000, n_cds=80), True),
+    # The same recipe fitted up to 3 times, the fit kept by the reward-free goal criterion.
+    "rider_c40_best_of_3": (dict(q_transitions=300_000, n_cds=40), True),
     # One change each from rider_hold_2_commit.
     "rider_hold_2_commit_t300000": (dict(_HOLD_2_COMMIT, q_transitions=300_000), True),
     "rider_hold_2_commit_tail_20": (dict(_HOLD_2_COMMIT, q_tail=20), True),
@@ -68,6 +70,9 @@ VARIANTS: dict[str, tuple[dict | None, bool]] = {
     "free_defaults": ({}, False),
     "free_hold_2_commit": (_HOLD_2_COMMIT, False),
 }
+#: Variants fitted several times (`selection.select` over their one config, ``tries`` fits,
+#: scored by `goal_score` in the bicycle itself: no model, no reward); the rest fit once.
+TRIES = {"rider_c40_best_of_3": 3}
 EXPERIMENT = "rider"
 
 
@@ -101,13 +106,25 @@ def run(job: dict, seed: int) -> dict:
         record["wall_seconds"] = time.perf_counter() - started
         return record
     config = AIPoLConfig.for_domain("bicycle", model_free=True, **job["fields"])
-    agent = AIPoL(config).fit(env, seed=seed)
+    chosen = None
+    if job.get("tries", 1) > 1:
+        from aipol_mj.aipol.selection import select
+
+        chosen = select([config], env, seed=seed, tries=job["tries"])
+        agent = chosen.agent
+    else:
+        agent = AIPoL(config).fit(env, seed=seed)
+    selected = time.perf_counter() - started
     cpu = time.process_time()
     record = run_episode(agent, env, seed, max_steps=steps)
     # CPU time per control step (episode stepping included): the cost on one core, whatever
     # else the machine runs (decision_us is wall time, inflated on a shared core).
     record["episode_cpu_us"] = (time.process_time() - cpu) / max(record["steps"], 1) * 1e6
-    record.update(train_seconds=agent.fit_seconds_["total"],
+    if chosen is not None:  # every fit's training, and the criterion's episodes
+        record.update(fits=len(chosen.scores), select_seconds=selected,
+                      settled=[r.settled for _, _, r in chosen.scores])
+    record.update(train_seconds=(agent.fit_seconds_["total"] if chosen is None
+                                 else chosen.fit_seconds),
                   q_constraints_available=agent.q_constraints_available_,
                   wall_seconds=time.perf_counter() - started, config=config.to_dict())
     return record
@@ -120,7 +137,8 @@ def screen(args: argparse.Namespace) -> None:
     for name in args.variants:
         fields, observe_rider = VARIANTS[name]
         grid.append(dict(variant=name, fields=fields, observe_rider=observe_rider,
-                         budget=args.steps))
+                         budget=args.steps)
+                    | ({"tries": TRIES[name]} if name in TRIES else {}))
     experiment = Experiment(EXPERIMENT, run, grid=grid, seeds=parse_seeds(args.seeds))
     report = run_sweep(experiment, args.store, workers=1, progress=False)
     print(report, flush=True)
@@ -183,25 +201,13 @@ def export(args: argparse.Namespace) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("run", "table", "export"))
+    parser = screen_parser(__doc__, "runs/rider.sqlite", "docs/model_free_runs.jsonl")
     parser.add_argument("--variants", nargs="+", default=["rider_free_defaults"])
-    parser.add_argument("--seeds", default="0-9", help="e.g. 0-9 or 5100-5119")
     parser.add_argument("--steps", type=int, default=3000, help="steps to balance")
-    parser.add_argument("--store", type=Path, default=Path("runs/rider.sqlite"))
-    parser.add_argument("--jsonl", type=Path, default=Path("docs/model_free_runs.jsonl"))
     args = parser.parse_args(argv)
-    warnings.filterwarnings("ignore", module="aipol_mj")
-    if args.command == "table":
-        table(args)
-    elif args.command == "export":
-        export(args)
-    else:
-        unknown = [v for v in args.variants if v not in VARIANTS]
-        if unknown:
-            parser.error(f"unknown variants {unknown}; known: {', '.join(VARIANTS)}")
-        screen(args)
-    return 0
+    if args.command == "run":
+        refuse_unknown(parser, "variants", args.variants, VARIANTS)
+    return dispatch(args, run=screen, table=table, export=export)
 
 
 if __name__ == "__main__":

@@ -27,12 +27,12 @@ import hashlib
 import json
 import sys
 import time
-import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from aipol_mj.experiments.screens import dispatch, export_runs, refuse_unknown, screen_parser
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -45,6 +45,9 @@ FIRST_SET = "5832dce8e2969023"
 #: The settling rule's key in a selection run (`selection.settled` and the cost order as
 #: this commit has them), so that runs of an earlier rule stay apart.
 SETTLE = "last quarter within r, rise <= r/10; 20 model steps per CD state"
+#: The same rule once a candidate's episodes stop at its first that does not settle, and its
+#: cost counts that first episode alone.
+SETTLE_EACH = SETTLE + "; episodes stop at the first unsettled, cost of one"
 #: Neighbourhoods the criterion's episodes are also scored for (``table --radius``).
 RADII = (0.05, 0.1, 0.2, 0.3)
 #: The candidate name of the task's own screened recipe (`AIPoLConfig.for_domain`, with the
@@ -160,7 +163,7 @@ def screen(args: argparse.Namespace) -> None:
     every = {name: config.to_dict() for name, config in candidates().items()}
     fingerprint = hashlib.sha256(json.dumps(every, sort_keys=True).encode()).hexdigest()[:16]
     capped = {"max_steps": args.steps} if args.steps else {}
-    settle = SETTLE if args.settle else False
+    settle = SETTLE_EACH if args.settle else False
     grid = []
     for task in args.task:
         every[RECIPE] = load_task(task, 0)[1].to_dict()
@@ -178,13 +181,20 @@ def screen(args: argparse.Namespace) -> None:
 
 def criterion(args: argparse.Namespace) -> dict:
     """The GoalCriterion fields of the arguments (--score-steps 0: the whole episode)."""
-    return dict(episodes=args.episodes, steps=args.score_steps or None, radius=args.radius)
+    return dict(episodes=args.episodes, steps=args.score_steps or None, radius=args.radius,
+                within=args.within, start_draws=args.start_draws)
 
 
 def stored(path: Path) -> list[dict]:
+    """The store's runs; a run stored before the criterion had ``within`` settled only
+    within r at every step, and one before ``start_draws`` played its first starts drawn."""
     from aipol_mj.experiments.store import finished_runs
 
-    return finished_runs(path, EXPERIMENT)
+    runs = finished_runs(path, EXPERIMENT)
+    for r in runs:
+        r["criterion"].setdefault("within", 1.0)
+        r["criterion"].setdefault("start_draws", 0)
+    return runs
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
@@ -315,25 +325,27 @@ def table(args: argparse.Namespace) -> None:
 
 
 def export(args: argparse.Namespace) -> None:
-    records = sorted(stored(args.store), key=lambda r: (r["task"], r["candidate"], r["seed"]))
-    from aipol_mj.experiments.store import write_jsonl
-
-    write_jsonl(records, args.jsonl)
-    print(f"wrote {len(records)} runs to {args.jsonl}")
+    export_runs(stored(args.store), args.jsonl,
+                key=lambda r: (r["task"], r["candidate"], r["seed"]))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("run", "table", "export"))
+    parser = screen_parser(__doc__, "runs/selection.sqlite", "docs/selection_runs.jsonl",
+                           seeds="0-2")
     parser.add_argument("task", nargs="*", help=f"tasks: {', '.join(TASKS)}")
     parser.add_argument("--candidates", nargs="+", default=None,
                         help="candidate names (default: every one of selection.candidates; "
                         f"{RECIPE!r}: the task's own recipe; {SELECT!r}: the selection)")
-    parser.add_argument("--seeds", default="0-2", help="e.g. 0-9 or 1000-1009,5")
-    parser.add_argument("--episodes", type=int, default=1, help="the criterion's episodes")
+    parser.add_argument("--episodes", type=int, default=8,
+                        help="the criterion's episodes (the most, with --start-draws)")
+    parser.add_argument("--start-draws", type=int, default=64,
+                        help="starts drawn to choose the episodes' from (0: the first drawn)")
     parser.add_argument("--score-steps", type=int, default=1000,
                         help="the criterion's steps per episode (0: the whole episode)")
     parser.add_argument("--radius", type=float, default=0.1, help="the criterion's radius")
+    parser.add_argument("--within", type=float, default=0.95,
+                        help="the fraction of an episode's last quarter within the radius "
+                        "for it to settle")
     parser.add_argument("--score-radius", type=float, default=None, choices=RADII,
                         help="table: rank by the score for this radius instead")
     parser.add_argument("--tries", type=int, default=1,
@@ -347,19 +359,12 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=0,
                         help="cut each scored episode to this many steps (0: the whole)")
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--store", type=Path, default=Path("runs/selection.sqlite"))
-    parser.add_argument("--jsonl", type=Path, default=Path("docs/selection_runs.jsonl"))
     args = parser.parse_args(argv)
-    warnings.filterwarnings("ignore", module="aipol_mj")
-    if args.command == "table":
-        table(args)
-    elif args.command == "export":
-        export(args)
-    else:
-        if not args.task or set(args.task) - set(TASKS):
+    if args.command == "run":
+        if not args.task:
             parser.error(f"run needs tasks among {', '.join(TASKS)}")
-        screen(args)
-    return 0
+        refuse_unknown(parser, "tasks", args.task, TASKS)
+    return dispatch(args, run=screen, table=table, export=export)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from aipol_mj.aipol.planning.options import GreedyOptions, SamplingOptions
 from aipol_mj.aipol.selection import (
     GoalCriterion,
     candidates,
+    criterion_starts,
     derived,
     for_task,
     goal_distances,
@@ -20,7 +21,7 @@ from aipol_mj.aipol.selection import (
 
 _SMALL = dict(n_cds=4, cd_length=60, cd_start="target", cd_controller="random",
               cd_mirror=True, u_features="quadratic", u_C=1.0, lookahead=1, hold=2, tail=30)
-_SHORT = GoalCriterion(episodes=2, steps=80)
+_SHORT = GoalCriterion(episodes=2, steps=80, start_draws=0)  # the first starts drawn
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +65,9 @@ def test_the_score_is_a_function_of_its_seed(fitted, point_mass):
     (dict(steps=2.5), "steps must be an integer >= 1"),
     (dict(radius=0.0), r"radius must lie in \(0.0, 1.0\]"),
     (dict(radius=float("nan")), "radius must"),
+    (dict(within=0.0), r"within must lie in \(0.0, 1.0\]"),
+    (dict(start_draws=-1), "start_draws must be an integer >= 0"),
+    (dict(within=1.5), "within must"),
 ])
 def test_a_bad_criterion_is_refused_naming_what_is_valid(fields, match):
     with pytest.raises(ValueError, match=match):
@@ -129,6 +133,45 @@ def test_an_episode_settles_when_it_stays_near_the_goal_without_drifting():
     assert settled([late], radius) == 0.0
     assert settled([late, still], radius, at_goal=[True, False]) == 1.0  # ended at the goal
     assert settled([still, sliding_off], radius) == 0.5
+
+
+def test_the_episodes_cover_the_tasks_starts_one_for_narrow_starts(fitted, point_mass):
+    criterion = GoalCriterion(episodes=5, start_draws=32)
+    wide = criterion_starts(fitted, point_mass, criterion, seed=1)  # the mass anywhere
+    assert len(wide) == 5 and len(set(wide)) == 5
+    assert wide == criterion_starts(fitted, point_mass, criterion, seed=1)
+    first = criterion_starts(fitted, point_mass, GoalCriterion(episodes=5, start_draws=0), 1)
+    assert first[0] == wide[0] and len(first) == 5
+    cartpole = suite.load("dm_control/cartpole", "balance", task_kwargs={"random": 0})
+    balance = AIPoL(AIPoLConfig.from_record(_SMALL)).fit(cartpole, seed=0)
+    # The pole starts within a few hundredths of a radian of upright: one start covers all.
+    assert len(criterion_starts(balance, cartpole, criterion, seed=1)) == 1
+
+
+def test_a_settled_episode_may_leave_the_goal_for_an_instant_but_not_for_long():
+    radius, blips = 0.1, np.full(400, 0.03)
+    blips[-100::25] = 0.12  # 4 % of the last quarter just outside, as a noisy rider makes it
+    assert settled([blips], radius) == 1.0
+    assert settled([blips], radius, within=1.0) == 0.0  # every step asked
+    spinning = 0.03 + 0.5 * (np.sin(np.arange(400.0) / 5) > 0.5)  # passes the goal, goes on
+    assert settled([spinning], radius) == 0.0
+
+
+def test_a_fit_plays_no_episode_after_its_first_that_does_not_settle(fitted, point_mass):
+    three = GoalCriterion(episodes=3, steps=80)
+    fitted.set_pseudo_value(lambda rows: np.zeros(len(rows)))  # goes nowhere: never settles
+    try:
+        every = goal_score(fitted, point_mass, three, seed=3)
+        first = goal_score(fitted, point_mass, three, seed=3, stop_unsettled=True)
+    finally:
+        fitted.set_pseudo_value(None)
+    assert len(every.distances) == 3 and len(first.distances) == 1
+    assert np.array_equal(first.distances[0], every.distances[0])
+    assert first.model_steps < every.model_steps
+    # The learned U, given time to reach the goal, settles and plays every episode.
+    settling = goal_score(fitted, point_mass, GoalCriterion(episodes=3, steps=200), seed=3,
+                          stop_unsettled=True)
+    assert settling.settled == 1.0 and len(settling.distances) == 3
 
 
 def test_an_episode_the_task_ends_away_from_the_goal_counts_its_rest_as_far():

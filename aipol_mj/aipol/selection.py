@@ -46,6 +46,7 @@ from aipol_mj.suite.environment import (
 from aipol_mj.validation import validate_number
 
 _COUNT = Integer(1)
+_DRAWS = Integer(0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,19 +59,32 @@ class GoalCriterion:
       radius: The goal's neighbourhood, a fraction of the feature space's diameter: a step
         scores exp(-(d / radius)^2 / 2) at distance d from the goal, and counts as near the
         goal when d <= radius.
+      within: The fraction of an episode's last quarter that must lie within ``radius`` for
+        the episode to settle (`settled`).
+      start_draws: Starts drawn from the task's distribution to choose the episodes' starts
+        from (`criterion_starts`): as few as cover them within ``radius``, at most
+        ``episodes``. 0: the first ``episodes`` drawn, however close together.
     """
 
-    # One long episode rather than two of 300 steps: a cart drifting off while its pole
-    # stands stays near the goal for 300 steps and leaves it later (docs/selection.md).
-    episodes: int = 1
+    # The most episodes: an agent can settle from one start and spin past the goal from the
+    # next, so a task of widely spread starts gets several; one of narrow starts, one.
+    episodes: int = 8
+    # Long episodes rather than short ones: a cart drifting off while its pole stands stays
+    # near the goal for 300 steps and leaves it later (docs/selection.md).
     steps: int | None = 1000
     radius: float = 0.1
+    # Not every step: a bicycle kept upright under its rider's noise leaves the neighbourhood
+    # for an instant now and then (1.6 % of the steps, docs/selection.md).
+    within: float = 0.95
+    start_draws: int = 64
 
     def __post_init__(self) -> None:
         _COUNT.check("episodes", self.episodes)
+        _DRAWS.check("start_draws", self.start_draws)
         if self.steps is not None:
             _COUNT.check("steps", self.steps)
         validate_number("radius", self.radius, 0.0, 1.0, low_open=True)
+        validate_number("within", self.within, 0.0, 1.0, low_open=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,8 +95,9 @@ class GoalScore:
       score: The mean over steps of exp(-(d / radius)^2 / 2): 1 at the goal throughout.
       near: The fraction of steps within ``radius`` of the goal.
       first_near: The first step within ``radius`` (the episode's length if never).
-      settled: The fraction of episodes that settle at the goal: within ``radius`` over
-        their last quarter and not drifting away, or ended by the task at it (`settled`).
+      settled: The fraction of the episodes played that settle at the goal: within
+        ``radius`` over their last quarter and not drifting away, or ended by the task at
+        it (`settled`).
       model_steps: Control steps the episodes and their decisions simulated in the model.
       seconds: Wall time of the episodes.
       distances: Each episode's distance to the goal at each step (`goal_distances`; an
@@ -114,16 +129,19 @@ def goal_score(
     env: control.Environment,
     criterion: GoalCriterion = GoalCriterion(),
     seed: int = 0,
+    stop_unsettled: bool = False,
 ) -> GoalScore:
-    """Plays ``agent`` in ``env`` (the env it plans in) for ``criterion.episodes`` episodes
-    seeded from ``seed`` and scores their closeness to the goal (`GoalCriterion`)."""
+    """Plays ``agent`` in ``env`` (the env it plans in) from the starts `criterion_starts`
+    chooses with ``seed`` and scores their closeness to the goal (`GoalCriterion`). With
+    ``stop_unsettled``, no episode is played after the first that does not settle: the agent
+    has then failed the test `select` stops on, and its figures are over those played."""
     env = dm_environment(env)
     if agent.env is not env:
         agent.bind(env)
     model = agent.transition_model
     simulated_before = model.predicted_steps if model is not None else 0
     started = time.perf_counter()
-    seeds = np.random.SeedSequence(seed).generate_state(criterion.episodes)
+    seeds = criterion_starts(agent, env, criterion, seed)
     # The steps an episode plays unless the task ends it: the criterion's, or the task's limit.
     limit = min(criterion.steps or np.inf, episode_steps(env))
     length = int(limit) if np.isfinite(limit) else None
@@ -138,27 +156,60 @@ def goal_score(
         gaps = np.concatenate([gaps, np.full(rest, 0.0 if reached else 1.0)])
         distances.append(gaps)
         at_goal.append(reached)
+        if stop_unsettled and settled([gaps], criterion.radius, [reached],
+                                      criterion.within) < 1.0:
+            break
     simulated = (model.predicted_steps if model is not None else 0) - simulated_before
     score, near, first_near = proximity(distances, criterion.radius)
-    return GoalScore(score, near, first_near, settled(distances, criterion.radius, at_goal),
+    return GoalScore(score, near, first_near,
+                     settled(distances, criterion.radius, at_goal, criterion.within),
                      int(simulated + played), time.perf_counter() - started,
                      tuple(distances))
 
 
+def criterion_starts(agent: AIPoL, env: control.Environment, criterion: GoalCriterion,
+                     seed: int) -> list[int]:
+    """The episode seeds `goal_score` plays from: of ``criterion.start_draws`` starts drawn
+    from the task's distribution with ``seed``, the first, then each the farthest from those
+    chosen (in U's feature space, over its diameter), until every draw lies within
+    ``criterion.radius`` of a chosen one or ``criterion.episodes`` are chosen. Starts that
+    all lie close together give one episode; widely spread ones, the most."""
+    draws = np.random.SeedSequence(seed).generate_state(
+        max(criterion.episodes, criterion.start_draws))
+    if criterion.start_draws == 0:
+        return [int(s) for s in draws[:criterion.episodes]]
+    starts = []
+    for draw in draws:
+        seed_task(env, int(draw))
+        env.reset()
+        starts.append(flat_observation(env))
+    features = agent.features_
+    points = features(np.stack(starts))
+    chosen = [0]
+    gaps = np.linalg.norm(points - points[0], axis=1) / features.diameter
+    while len(chosen) < criterion.episodes and gaps.max() > criterion.radius:
+        far = int(np.argmax(gaps))
+        chosen.append(far)
+        gaps = np.minimum(gaps, np.linalg.norm(points - points[far], axis=1)
+                          / features.diameter)
+    return [int(draws[i]) for i in chosen]
+
+
 def settled(distances: Sequence[np.ndarray], radius: float,
-            at_goal: Sequence[bool] | None = None) -> float:
+            at_goal: Sequence[bool] | None = None, within: float = 0.95) -> float:
     """The fraction of episodes (their goal distances per step) that the task ended at the
-    goal (``at_goal``) or that settle there: within ``radius`` at every step of their last
-    quarter, and not drifting away over it (its least-squares rise at most ``radius`` / 10:
-    a cart sliding off while its pole stands is near the goal for a while, not at it)."""
+    goal (``at_goal``) or that settle there: within ``radius`` at a fraction ``within`` of
+    the steps of their last quarter, and not drifting away over it (its least-squares rise
+    at most ``radius`` / 10: a cart sliding off while its pole stands is near the goal for a
+    while, not at it)."""
     at_goal = [False] * len(distances) if at_goal is None else at_goal
     out = []
     for gaps, ended in zip(distances, at_goal, strict=True):
         last = np.asarray(gaps[(3 * len(gaps)) // 4:], dtype=float)
         rise = (np.polyfit(np.arange(len(last)), last, 1)[0] * (len(last) - 1)
                 if len(last) > 1 else 0.0)
-        out.append(ended or bool(len(last) and np.all(last <= radius)
-                                 and rise <= radius / 10))
+        near = bool(len(last)) and np.mean(last <= radius) >= within
+        out.append(ended or bool(near and rise <= radius / 10))
     return float(np.mean(out))
 
 
@@ -256,13 +307,13 @@ RANKING_STEPS_PER_STATE = 20
 def selection_cost(config: AIPoLConfig, n_actions: int, criterion: GoalCriterion,
                    task_steps: float = 1000) -> float:
     """The model steps, about, that fitting and scoring ``config`` costs on a task of
-    ``n_actions`` actions: its CD states (its CDs times their length) at
-    `RANKING_STEPS_PER_STATE` each, and its `acting_cost` over the criterion's episodes
-    (``task_steps`` each where the criterion does not cut them)."""
+    ``n_actions`` actions when it does not settle: its CD states (its CDs times their length)
+    at `RANKING_STEPS_PER_STATE` each, and its `acting_cost` over the criterion's first
+    episode (``task_steps`` where the criterion does not cut it). `select` plays no more
+    episodes of a candidate that does not settle, and stops at the first that does."""
     states = config.cd.n_cds * config.cd.length
     steps = criterion.steps or task_steps
-    return (RANKING_STEPS_PER_STATE * states
-            + acting_cost(config, n_actions) * criterion.episodes * steps)
+    return RANKING_STEPS_PER_STATE * states + acting_cost(config, n_actions) * steps
 
 
 def select(
@@ -278,7 +329,8 @@ def select(
 
     The configs are tried cheapest first (`selection_cost`; ties in the order given) and,
     with ``settle``, the search stops after the first fit whose every criterion episode
-    settles at the goal (`GoalScore.settled`). Ties go to the earlier fit; a config that
+    settles at the goal (`GoalScore.settled`); a fit's episodes stop at its first that does
+    not (`goal_score`'s ``stop_unsettled``). Ties go to the earlier fit; a config that
     cannot fit this task (its CDs never leave the goal, say) is passed over with its error
     kept, and a ValueError lists them all if none fits.
     """
@@ -305,7 +357,7 @@ def select(
                 scores.append((index, fit_seed, str(error)))
                 continue
             fit_seconds += agent.fit_seconds_["total"]
-            result = goal_score(agent, env, criterion, score_seed)
+            result = goal_score(agent, env, criterion, score_seed, stop_unsettled=settle)
             scores.append((index, fit_seed, result))
             if best is None or result.score > best[2].score:
                 best = (index, fit_seed, result, agent)
