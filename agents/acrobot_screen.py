@@ -88,6 +88,11 @@ add_variant("len1000_along10", "len1000", planner_options=dict(along=10.0))
 # starts of seeds 0-3) takes over, where its U is at least its CDs' 100 steps from the top.
 add_variant("along10_near100", "len1000_along10", near_goal=dict(BEFORE, cd_damping=0.1),
             near_goal_steps=100)
+# d20's CDs with 40 of them (or along 10) swing up more starts but hold the top less well
+# than d20 (section 2): the first far from the goal, d20's agent near it.
+_D20 = dict(BEFORE, cd_damping=0.2)
+add_variant("d20_cds40_near100", "d20_cds40", near_goal=_D20, near_goal_steps=100)
+add_variant("d20_along10_near100", "d20_along10", near_goal=_D20, near_goal_steps=100)
 
 
 def variant_fields(variant: str) -> dict | None:

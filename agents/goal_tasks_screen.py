@@ -276,7 +276,7 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=None, help="cut each episode (default: none)")
     parser.add_argument("--no-control", action="store_true")
     parser.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # the tasks may follow the options
     if args.command == "run":
         if not args.task:
             parser.error("run needs a task")

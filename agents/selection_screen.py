@@ -246,11 +246,14 @@ def outcome(label: str, records: list[dict]) -> str:
 
 
 def table(args: argparse.Namespace) -> None:
-    runs = [r for r in stored(args.store) if (not args.task or r["task"] in args.task)
-            and r["criterion"] == criterion(args)]
+    every = [r for r in stored(args.store) if not args.task or r["task"] in args.task]
+    runs = [r for r in every if r["criterion"] == criterion(args)]
     selected = [r for r in runs if r["candidate"] == SELECT]
     confirming = {r["seed"] for r in selected}
-    own_runs = [r for r in runs if r["candidate"] != SELECT and r["seed"] in confirming]
+    # A recipe's own episode does not depend on the criterion that scored it: one run per
+    # task, candidate and seed, whatever its criterion.
+    own_runs = list({(r["task"], r["candidate"], r["seed"]): r for r in every
+                     if r["candidate"] != SELECT and r["seed"] in confirming}.values())
     # The screen's tables: the runs on seeds no selection was confirmed on.
     runs = [r for r in runs if r["candidate"] != SELECT and r["seed"] not in confirming]
     if args.score_radius is not None:  # the same episodes, ranked for another neighbourhood
@@ -359,7 +362,7 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=0,
                         help="cut each scored episode to this many steps (0: the whole)")
     parser.add_argument("--workers", type=int, default=1)
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # the tasks may follow the options
     if args.command == "run":
         if not args.task:
             parser.error(f"run needs tasks among {', '.join(TASKS)}")
