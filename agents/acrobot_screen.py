@@ -22,13 +22,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from aipol_mj.experiments.screens import dispatch, export_runs, refuse_unknown, screen_parser
+from aipol_mj.experiments.screens import (
+    dispatch,
+    export_runs,
+    play_variant,
+    refuse_unknown,
+    screen_parser,
+)
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -112,22 +117,10 @@ def run(job: dict, seed: int) -> dict:
     """One run of the sweep: ``job`` holds variant, fields (None: the recipe) and control
     ('none', 'neutral', 'random')."""
     from aipol_mj import suite
-    from aipol_mj.aipol import AIPoLConfig
-    from aipol_mj.experiments.evaluation import fit_and_evaluate
 
     domain, task = TASK.split("/")
     env = suite.load(f"dm_control/{domain}", task, task_kwargs={"random": seed})
-    if job["fields"] is None:
-        config = AIPoLConfig.for_domain(f"dm_control/{domain}", task=task)
-    else:
-        config = AIPoLConfig.from_record(job["fields"])
-    started = time.perf_counter()
-    control = job["control"]  # 'none', or the constant-U control's ties
-    record = fit_and_evaluate(env, config, seed, max_steps=None, control_u=control != "none",
-                              ties="neutral" if control == "none" else control)
-    record.update(train_s=record["train_seconds"], config=config.to_dict(),
-                  episode_s=time.perf_counter() - started - record["train_seconds"])
-    return record
+    return play_variant(env, domain, task, job["fields"], seed, job["control"])
 
 
 EXPERIMENT = "acrobot"

@@ -29,13 +29,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from aipol_mj.experiments.screens import dispatch, export_runs, refuse_unknown, screen_parser
+from aipol_mj.experiments.screens import (
+    dispatch,
+    export_runs,
+    play_variant,
+    refuse_unknown,
+    screen_parser,
+)
 from aipol_mj.experiments.scripts import run_script
 from aipol_mj.scripts import parse_seeds
 
@@ -170,8 +175,6 @@ def run(job: dict, seed: int) -> dict:
     """One run of a sweep: ``job`` holds task, variant, fields (None: the recipe), task_kwargs,
     control ('none', 'neutral', 'random') and max_steps (None: the whole episode)."""
     from aipol_mj import suite
-    from aipol_mj.aipol import AIPoLConfig
-    from aipol_mj.experiments.evaluation import fit_and_evaluate
 
     domain, task = job["task"].split("/")
     # The AIPoLTask arguments of suite.load (a variant's symmetries, ...) beside the factory's.
@@ -179,18 +182,8 @@ def run(job: dict, seed: int) -> dict:
     ready = {name: kwargs.pop(name) for name in _READY if name in kwargs}
     env = suite.load(f"dm_control/{domain}", task, task_kwargs={**kwargs, "random": seed},
                      **ready)
-    if job["fields"] is None:
-        config = AIPoLConfig.for_domain(f"dm_control/{domain}", task=task)
-    else:
-        config = AIPoLConfig.from_record(job["fields"])
-    started = time.perf_counter()
-    control = job["control"]  # 'none', or the constant-U control's ties
-    record = fit_and_evaluate(env, config, seed, max_steps=job["max_steps"],
-                              control_u=control != "none",
-                              ties="neutral" if control == "none" else control)
-    record.update(train_s=record["train_seconds"], config=config.to_dict(),
-                  episode_s=time.perf_counter() - started - record["train_seconds"])
-    return record
+    return play_variant(env, domain, task, job["fields"], seed, job["control"],
+                        max_steps=job["max_steps"])
 
 
 def jobs(task: str, variants: list[str], controls: list[str], steps: int | None) -> list[dict]:

@@ -13,15 +13,19 @@ SQLite store, print its ``table``, ``export`` its runs as JSONL beside the docs.
 from __future__ import annotations
 
 import argparse
+import time
 import warnings
 from collections.abc import Callable, Collection, Iterable
 from pathlib import Path
 from typing import Any
 
+from dm_control.rl import control as rl_control
+
 from aipol_mj.experiments.store import write_jsonl
 
 COMMANDS = ("run", "table", "export")
-__all__ = ["COMMANDS", "dispatch", "export_runs", "refuse_unknown", "screen_parser"]
+__all__ = ["COMMANDS", "dispatch", "export_runs", "play_variant", "refuse_unknown",
+           "screen_parser"]
 
 
 def screen_parser(doc: str, store: str, jsonl: str, seeds: str = "0-9"
@@ -62,3 +66,24 @@ def export_runs(records: Iterable[dict], path: Path, key: Callable[[dict], Any])
     records = sorted(records, key=key)
     write_jsonl(records, path)
     print(f"wrote {len(records)} runs to {path}")
+
+
+def play_variant(env: rl_control.Environment, domain: str, task: str, fields: dict | None,
+                 seed: int, control: str, max_steps: int | None = None) -> dict:
+    """One screen run on dm_control's ``domain``/``task``: the variant's config (the field
+    dict ``fields``; None: the task's recipe) fitted on ``env`` with ``seed`` and played by
+    `fit_and_evaluate`, on the learned U (``control`` 'none') or on a constant U with its
+    ties ``control`` ('neutral', 'random'). Its record, with the config, ``train_s`` and
+    ``episode_s``."""
+    from aipol_mj.aipol import AIPoLConfig
+    from aipol_mj.experiments.evaluation import fit_and_evaluate
+
+    config = (AIPoLConfig.for_domain(f"dm_control/{domain}", task=task) if fields is None
+              else AIPoLConfig.from_record(fields))
+    started = time.perf_counter()
+    record = fit_and_evaluate(env, config, seed, max_steps=max_steps,
+                              control_u=control != "none",
+                              ties="neutral" if control == "none" else control)
+    record.update(train_s=record["train_seconds"], config=config.to_dict(),
+                  episode_s=time.perf_counter() - started - record["train_seconds"])
+    return record
